@@ -1,0 +1,1 @@
+"""The FastWAM backbone: its frozen parts per preset and verified Stage-1 references."""

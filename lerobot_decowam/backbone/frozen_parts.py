@@ -1,0 +1,126 @@
+"""Frozen parts of the backbone (Wan VAE, text encoder, tokenizer) for each preset.
+
+FastWAM keeps these out of `model.safetensors`: they are rebuilt at every load.
+The `tiny` parts are therefore seeded, so every build (training, reload,
+evaluation) yields bit-identical weights without any file or network access.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from lerobot.policies.fastwam.wan import (
+    WanVideoVAE38,
+    build_wan_tokenizer,
+    load_pretrained_wan_text_encoder,
+    load_pretrained_wan_vae,
+)
+from lerobot.policies.fastwam.wan.components import WanTextEncoder
+
+TINY_SEED = 20260605
+TINY_TEXT_DIM = 64
+
+
+class ByteTokenizer:
+    """UTF-8 byte tokenizer with the `(ids, mask)` call contract of FastWAM's `WanTokenizer`.
+
+    Needs no vocabulary file: ids are bytes shifted past the pad/eos ids (0, 1).
+    """
+
+    pad_id = 0
+    eos_id = 1
+    vocab_size = 258
+
+    def __init__(self, seq_len: int) -> None:
+        self.seq_len = int(seq_len)
+
+    def __call__(
+        self, sequence: str | Sequence[str], return_mask: bool = False, add_special_tokens: bool = True, **_: Any
+    ):
+        texts = [sequence] if isinstance(sequence, str) else list(sequence)
+        ids = torch.full((len(texts), self.seq_len), self.pad_id, dtype=torch.long)
+        for row, text in enumerate(texts):
+            tokens = [byte + 2 for byte in text.encode("utf-8")]
+            if add_special_tokens:
+                tokens.append(self.eos_id)
+            tokens = tokens[: self.seq_len]
+            ids[row, : len(tokens)] = torch.tensor(tokens, dtype=torch.long)
+        mask = (ids != self.pad_id).long()
+        return (ids, mask) if return_mask else ids
+
+
+def _seeded(build):
+    """Run `build()` under a fixed RNG state, leaving the caller's RNG untouched."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(TINY_SEED)
+        return build()
+
+
+def build_tiny_vae(dtype: torch.dtype, device: str) -> WanVideoVAE38:
+    """A ~1M-parameter `AutoencoderKLWan` with Wan2.2's 48-channel latent and 16x/4x compression."""
+    from diffusers import AutoencoderKLWan
+
+    def build():
+        return AutoencoderKLWan(
+            base_dim=16,
+            z_dim=48,
+            dim_mult=[1, 2, 2, 2],
+            num_res_blocks=1,
+            temperal_downsample=[False, True, True],
+            is_residual=True,
+            # Wan2.2's patchified VAE folds 2x2 pixels into channels: 3 * 2 * 2 = 12.
+            in_channels=12,
+            out_channels=12,
+            patch_size=2,
+            scale_factor_spatial=16,
+            latents_mean=[0.0] * 48,
+            latents_std=[1.0] * 48,
+        )
+
+    return WanVideoVAE38(dtype=dtype, device=device, pretrained=_seeded(build))
+
+
+def build_tiny_text_encoder(dtype: torch.dtype, device: str) -> WanTextEncoder:
+    """A 2-layer UMT5 encoder (d_model 64) over `ByteTokenizer` ids."""
+    from transformers import UMT5Config, UMT5EncoderModel
+
+    def build():
+        config = UMT5Config(
+            vocab_size=ByteTokenizer.vocab_size,
+            d_model=TINY_TEXT_DIM,
+            d_kv=16,
+            d_ff=128,
+            num_layers=2,
+            num_heads=4,
+            relative_attention_num_buckets=16,
+            dropout_rate=0.0,
+        )
+        return UMT5EncoderModel(config).eval()
+
+    return WanTextEncoder(dtype=dtype, device=device, pretrained=_seeded(build))
+
+
+def build_vae(kind: str, dtype: torch.dtype, device: str) -> WanVideoVAE38:
+    if kind == "tiny":
+        return build_tiny_vae(dtype, device)
+    if kind == "wan2.2":
+        return load_pretrained_wan_vae(torch_dtype=dtype, device=device)
+    raise ValueError(f"Unknown VAE kind {kind!r}; expected 'tiny' or 'wan2.2'.")
+
+
+def build_text_encoder(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanTextEncoder:
+    if kind == "tiny":
+        return build_tiny_text_encoder(dtype, device)
+    if kind == "umt5-xxl":
+        return load_pretrained_wan_text_encoder(model_id=model_id, torch_dtype=dtype, device=device)
+    raise ValueError(f"Unknown text encoder kind {kind!r}; expected 'tiny' or 'umt5-xxl'.")
+
+
+def build_tokenizer(kind: str, model_id: str, max_len: int):
+    if kind == "tiny":
+        return ByteTokenizer(seq_len=max_len)
+    if kind == "umt5-xxl":
+        return build_wan_tokenizer(model_id=model_id, tokenizer_max_len=max_len)
+    raise ValueError(f"Unknown text encoder kind {kind!r}; expected 'tiny' or 'umt5-xxl'.")

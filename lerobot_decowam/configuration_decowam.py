@@ -1,0 +1,174 @@
+"""Configuration of the DECOWAM policy: FastWAM's configuration plus the Stage-2 paths."""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+
+from lerobot.configs import PreTrainedConfig
+from lerobot.policies.fastwam.configuration_fastwam import FastWAMConfig, WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID
+
+from .presets import get_preset
+
+logger = logging.getLogger(__name__)
+
+ARMDOG_ARM_INDICES = [0, 1, 2, 3, 4, 5, 6]
+ARMDOG_BASE_INDICES = [7, 8, 9]
+
+
+@PreTrainedConfig.register_subclass("decowam")
+@dataclass
+class DecowamConfig(FastWAMConfig):
+    """DECOWAM: a FastWAM backbone plus four Stage-2 paths (see the paper's Method section).
+
+    Defaults are the paper's ARMDOG interface: 14-D state/action with the arm and
+    gripper in `arm_indices` [0:7], base velocity (vx, vy, wz) in `base_indices`
+    [7:10] and padding in [10:14]; K=48 actions at 15 Hz with 8 future frames plus
+    the current one (49 dataset frames subsampled every 6th); 320x384 images.
+
+    Fields left `None` are filled from `preset` (`paper`, `tiny`, `small`); see
+    `presets.py`. Stage 1 trains the whole backbone with the paths off. Stage 2
+    loads the Stage-1 checkpoint named by `backbone_path`, freezes all of it and
+    trains only the enabled paths. Embodiments without a mobile base set
+    `base_indices=[]`, which turns off the base/arm factorization and the
+    ego-motion token.
+    """
+
+    preset: str = "paper"
+    stage: int = 1
+    backbone_path: str | None = None
+    backbone_revision: str | None = None
+    # Filled when Stage 2 first loads its backbone; every later load must match it.
+    backbone_sha256: str | None = None
+    # True for a self-contained export: the backbone weights live in this checkpoint.
+    backbone_embedded: bool = False
+
+    # ARMDOG interface.
+    action_dim: int = 14
+    proprio_dim: int | None = 14
+    action_horizon: int = 48
+    n_action_steps: int = 48
+    num_video_frames: int = 49
+    action_video_freq_ratio: int = 6
+    arm_indices: list[int] = field(default_factory=lambda: list(ARMDOG_ARM_INDICES))
+    base_indices: list[int] = field(default_factory=lambda: list(ARMDOG_BASE_INDICES))
+
+    # Filled from the preset when left unset.
+    image_size: tuple[int, int] | None = None
+    tokenizer_max_len: int | None = None
+    prompt_template: str | None = None
+    torch_dtype: str | None = None
+    base_model_id: str | None = None
+    vae_kind: str | None = None
+    text_encoder_kind: str | None = None
+    tokenizer_model_id: str = WAN_T5_TOKENIZER_ID
+    text_encoder_model_id: str = WAN22_DIFFUSERS_MODEL_ID
+    # Precomputed per-task text contexts (a converted dataset's `meta/armdog/text_embeddings.safetensors`).
+    text_embeddings_path: str | None = None
+
+    # Stage-2 path switches (the paper's ablation rows).
+    use_adapters: bool = True
+    use_future_bottleneck: bool = True
+    use_base_arm: bool = True
+    use_ego_motion: bool = True
+
+    # Path sizes. The small MLP widths are chosen so the paper preset's Stage-2
+    # footprint matches the paper's 25.95M trainable parameters (see README).
+    adapter_dim: int = 128
+    future_latent_dim: int = 64
+    future_hidden_dim: int = 512
+    factor_dim: int = 16
+    factor_hidden_dim: int = 256
+    factor_head_hidden_dim: int = 256
+
+    # Path gains: eta_q, eta_ba, beta, and the gradient-reversal scale.
+    future_context_scale: float = 1.0
+    base_arm_context_scale: float = 1.0
+    ego_motion_scale: float = 1.0
+    gradient_reversal_scale: float = 1.0
+
+    # Loss weights: L = l_v L_video + l_a L_action + g_q l_q L_q + g_ba l_ba L_disent.
+    lambda_q: float = 0.2
+    lambda_ba: float = 0.1
+    gamma_q: float = 1.0
+    gamma_ba: float = 1.0
+    q_lambda_act: float = 1.0
+    q_lambda_dist: float = 1.0
+    q_lambda_geom: float = 1.0
+
+    def __post_init__(self) -> None:
+        preset = get_preset(self.preset, self.action_dim)
+        if self.image_size is None:
+            self.image_size = preset.image_size
+        if self.tokenizer_max_len is None:
+            self.tokenizer_max_len = preset.tokenizer_max_len
+        if self.prompt_template is None:
+            self.prompt_template = preset.prompt_template
+        if self.torch_dtype is None:
+            self.torch_dtype = preset.torch_dtype
+        if self.vae_kind is None:
+            self.vae_kind = preset.vae
+        if self.text_encoder_kind is None:
+            self.text_encoder_kind = preset.text_encoder
+        if self.video_dit_config is None:
+            self.video_dit_config = preset.video_dit
+        if self.action_dit_config is None:
+            self.action_dit_config = preset.action_dit
+        # Only Stage 1 initialises from the public FastWAM base; Stage 2 loads `backbone_path`.
+        if self.base_model_id is None and self.stage == 1 and self.pretrained_path is None:
+            self.base_model_id = preset.base_model_id
+        self.arm_indices = [int(i) for i in self.arm_indices]
+        self.base_indices = [int(i) for i in self.base_indices]
+        if self.text_embeddings_path is not None and self.load_text_encoder:
+            # Precomputed contexts replace the encoder; it is loaded only if asked for explicitly.
+            self.load_text_encoder = False
+        super().__post_init__()
+
+    def validate_features(self) -> None:
+        super().validate_features()
+        if self.stage not in (1, 2):
+            raise ValueError(f"`stage` must be 1 or 2, got {self.stage}.")
+        if self.stage == 2 and not self.backbone_path and not self.backbone_embedded:
+            raise ValueError(
+                "`stage=2` needs `backbone_path`: a Stage-1 checkpoint directory or Hub id "
+                "(a DECOWAM Stage-1 or a LeRobot `fastwam` checkpoint)."
+            )
+        if self.video_dit_config.get("action_conditioned", False):
+            raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")
+        self._validate_channel_roles()
+
+    def _validate_channel_roles(self) -> None:
+        for name in ("arm_indices", "base_indices"):
+            indices = getattr(self, name)
+            out_of_range = [i for i in indices if not 0 <= i < self.action_dim]
+            if out_of_range:
+                raise ValueError(
+                    f"`{name}` {indices} has indices {out_of_range} outside the action's 0..{self.action_dim - 1}; "
+                    "an embodiment without a mobile base sets `base_indices=[]`."
+                )
+            if len(set(indices)) != len(indices):
+                raise ValueError(f"`{name}` {indices} repeats a channel.")
+        overlap = sorted(set(self.arm_indices) & set(self.base_indices))
+        if overlap:
+            raise ValueError(f"`arm_indices` and `base_indices` share channels {overlap}; each channel has one role.")
+        if self.base_indices and self.proprio_dim is None:
+            raise ValueError("`base_indices` needs `observation.state` (`proprio_dim`): s0 carries the base velocity.")
+        if self.base_indices and self.proprio_dim is not None and max(self.base_indices) >= self.proprio_dim:
+            raise ValueError(
+                f"`base_indices` {self.base_indices} must index the state too (proprio_dim={self.proprio_dim})."
+            )
+
+    @property
+    def has_base(self) -> bool:
+        return bool(self.base_indices)
+
+    def active_paths(self) -> dict[str, bool]:
+        """Which Stage-2 paths this configuration builds; all off in Stage 1."""
+        stage2 = self.stage == 2
+        paths = {
+            "adapters": stage2 and self.use_adapters,
+            "future_bottleneck": stage2 and self.use_future_bottleneck and self.proprio_dim is not None,
+            "base_arm": stage2 and self.use_base_arm and self.has_base and bool(self.arm_indices),
+            "ego_motion": stage2 and self.use_ego_motion and self.has_base,
+        }
+        return paths

@@ -1,0 +1,253 @@
+"""DECOWAM policy: LeRobot's `FastWAMPolicy` with the Stage-2 paths, batched sampling and lean checkpoints."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import torch
+from lerobot.policies.fastwam.modeling_fastwam import (
+    FastWAMPolicy,
+    _dtype_from_name,
+    _input_image_from_batch,
+    _stack_video_from_images,
+    batch_device,
+)
+from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
+from lerobot.utils.constants import OBS_STATE
+from safetensors import safe_open
+from safetensors.torch import save_file
+from torch import Tensor
+
+from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_vae
+from .backbone.reference import (
+    WEIGHTS_FILE,
+    check_architecture,
+    file_sha256,
+    load_backbone_into,
+    read_backbone_config,
+    read_backbone_weights,
+    resolve_backbone_dir,
+)
+from .configuration_decowam import DecowamConfig
+from .language import PromptContexts, TaskEmbeddingTable
+from .paths import DecowamPaths
+from .world_model import DecowamWorldModel
+
+logger = logging.getLogger(__name__)
+
+PATHS_PREFIX = "model.paths."
+CHECKPOINT_KIND_KEY = "decowam_checkpoint"
+# Training-only parts of the paths: a deployment checkpoint may leave them out.
+TRAINING_ONLY = (
+    "model.paths.future.teacher.",
+    "model.paths.future.student_head.",
+    "model.paths.future.teacher_head.",
+    "model.paths.base_arm.base_head.",
+    "model.paths.base_arm.arm_head.",
+    "model.paths.base_arm.cross_base_head.",
+    "model.paths.base_arm.cross_arm_head.",
+)
+
+
+def is_training_only(key: str) -> bool:
+    return key.startswith(TRAINING_ONLY)
+
+
+class DecowamPolicy(FastWAMPolicy):
+    """DECOWAM on LeRobot's FastWAM (see `DecowamConfig` for stages, presets and paths)."""
+
+    config_class = DecowamConfig
+    name = "decowam"
+
+    def __init__(self, config: DecowamConfig, dataset_stats: dict[str, dict[str, Tensor]] | None = None, **kwargs):
+        super().__init__(config, dataset_stats, **kwargs)
+        if config.stage == 2:
+            self._freeze_backbone()
+        table = TaskEmbeddingTable.load(config.text_embeddings_path) if config.text_embeddings_path else None
+        if table is not None:
+            table.check_compatible(config)
+        encoder = self.model.encode_prompt if self.model.text_encoder is not None else None
+        self.prompt_contexts = PromptContexts(config.prompt_template, encoder, table)
+
+    # ---- construction -------------------------------------------------------------------------
+
+    def _build_core_model(self, config: DecowamConfig) -> DecowamWorldModel:
+        dtype = _dtype_from_name(config.torch_dtype)
+        device = config.device
+        video_expert = WanVideoDiT(**config.video_dit_config).to(device=device, dtype=dtype)
+        action_expert = ActionDiT(**config.action_dit_config).to(device=device, dtype=dtype)
+        mot = MoT(
+            mixtures={"video": video_expert, "action": action_expert},
+            mot_checkpoint_mixed_attn=config.mot_checkpoint_mixed_attn,
+        )
+        vae = build_vae(config.vae_kind, dtype, device)
+        text_encoder = (
+            build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, device)
+            if config.load_text_encoder
+            else None
+        )
+        paths = DecowamPaths(
+            config,
+            video_hidden_dim=int(config.video_dit_config["hidden_dim"]),
+            action_hidden_dim=int(config.action_dit_config["hidden_dim"]),
+            latent_channels=int(vae.z_dim),
+            num_layers=int(config.video_dit_config["num_layers"]),
+        )
+        model = DecowamWorldModel(
+            paths=paths,
+            video_expert=video_expert,
+            action_expert=action_expert,
+            mot=mot,
+            vae=vae,
+            text_encoder=text_encoder,
+            tokenizer=build_tokenizer(config.text_encoder_kind, config.tokenizer_model_id, config.tokenizer_max_len),
+            text_dim=int(config.video_dit_config["text_dim"]),
+            proprio_dim=config.proprio_dim,
+            device=device,
+            torch_dtype=dtype,
+            video_train_shift=float(config.video_scheduler["train_shift"]),
+            video_infer_shift=float(config.video_scheduler["infer_shift"]),
+            video_num_train_timesteps=int(config.video_scheduler["num_train_timesteps"]),
+            action_train_shift=float(config.action_scheduler["train_shift"]),
+            action_infer_shift=float(config.action_scheduler["infer_shift"]),
+            action_num_train_timesteps=int(config.action_scheduler["num_train_timesteps"]),
+            loss_lambda_video=float(config.loss["lambda_video"]),
+            loss_lambda_action=float(config.loss["lambda_action"]),
+        )
+        if config.stage == 2 and not config.backbone_embedded:
+            self._load_backbone(model, config)
+        return model
+
+    def _load_backbone(self, model: DecowamWorldModel, config: DecowamConfig) -> None:
+        """Load and verify the Stage-1 backbone named by `config.backbone_path`."""
+        backbone_dir, revision = resolve_backbone_dir(config.backbone_path, config.backbone_revision)
+        check_architecture(read_backbone_config(backbone_dir), config)
+        digest = file_sha256(backbone_dir / WEIGHTS_FILE)
+        if config.backbone_sha256 is not None and digest != config.backbone_sha256:
+            raise ValueError(
+                f"Backbone {backbone_dir / WEIGHTS_FILE} has sha256 {digest}, but this checkpoint was trained on "
+                f"{config.backbone_sha256}; the backbone changed since Stage 2 was trained."
+            )
+        load_backbone_into(model, read_backbone_weights(backbone_dir))
+        config.backbone_sha256 = digest
+        config.backbone_revision = revision
+        logger.info("DECOWAM Stage 2: loaded backbone %s (sha256 %s).", config.backbone_path, digest[:12])
+
+    def _freeze_backbone(self) -> None:
+        self.model.mot.requires_grad_(False)
+        if self.model.proprio_encoder is not None:
+            self.model.proprio_encoder.requires_grad_(False)
+        self.model.paths.requires_grad_(True)
+
+    def get_optim_params(self) -> list[Tensor]:
+        return [p for p in self.model.parameters() if p.requires_grad]
+
+    # ---- checkpoints --------------------------------------------------------------------------
+
+    @property
+    def saves_paths_only(self) -> bool:
+        return self.config.stage == 2 and not self.config.backbone_embedded
+
+    def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
+        if not self.saves_paths_only:
+            super()._save_pretrained(save_directory, state_dict=state_dict)
+            return
+        self.config._save_pretrained(save_directory)
+        state = state_dict if state_dict is not None else self.state_dict()
+        paths = {k: v.detach().cpu().contiguous() for k, v in state.items() if k.startswith(PATHS_PREFIX)}
+        save_file(paths, str(Path(save_directory) / WEIGHTS_FILE), metadata={CHECKPOINT_KIND_KEY: "paths"})
+
+    @classmethod
+    def _load_as_safetensor(cls, model: DecowamPolicy, model_file: str, map_location: str, strict: bool):
+        if not model.saves_paths_only:
+            return super()._load_as_safetensor(model, model_file, map_location, strict)
+        try:
+            with safe_open(model_file, framework="pt") as handle:
+                stored = {key: handle.get_tensor(key) for key in handle.keys()}
+        except Exception as exc:  # safetensors raises several types for a damaged file
+            raise ValueError(f"Checkpoint weights {model_file} are not a readable safetensors file ({exc}).") from exc
+        expected = {k: v for k, v in model.state_dict().items() if k.startswith(PATHS_PREFIX)}
+        missing = sorted(k for k in set(expected) - set(stored) if not is_training_only(k))
+        unexpected = sorted(set(stored) - set(expected))
+        if missing or unexpected:
+            raise ValueError(
+                f"Checkpoint {model_file} does not match this configuration's Stage-2 paths "
+                f"(missing {missing[:3]}, unexpected {unexpected[:3]}); were other path switches used in training?"
+            )
+        for key, tensor in stored.items():
+            if tuple(tensor.shape) != tuple(expected[key].shape):
+                raise ValueError(f"Checkpoint tensor {key} has shape {tuple(tensor.shape)}, expected {tuple(expected[key].shape)}.")
+        model.load_state_dict(stored, strict=False)
+        return model.to(map_location) if map_location else model
+
+    # ---- batches ------------------------------------------------------------------------------
+
+    def _text_context(self, batch: dict[str, Any], batch_size: int) -> tuple[Tensor, Tensor]:
+        if "context" in batch and "context_mask" in batch:
+            return batch["context"], batch["context_mask"]
+        tasks = batch.get("task")
+        if tasks is None:
+            raise KeyError("DECOWAM needs a `task` string per sample (or precomputed `context`/`context_mask`).")
+        if isinstance(tasks, str):
+            tasks = [tasks] * batch_size
+        if len(tasks) != batch_size:
+            raise ValueError(f"Got {len(tasks)} task strings for a batch of {batch_size}.")
+        return self.prompt_contexts(list(tasks))
+
+    def _batch_to_training_sample(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
+        sample = dict(batch)
+        if "video" not in sample:
+            sample["video"] = _stack_video_from_images(batch, self.config)
+        batch_size = sample["video"].shape[0]
+        sample["context"], sample["context_mask"] = self._text_context(batch, batch_size)
+        if self.config.proprio_dim is not None and "proprio" not in sample:
+            state = sample.get(OBS_STATE)
+            if state is None:
+                raise KeyError(f"DECOWAM with proprio_dim={self.config.proprio_dim} needs `{OBS_STATE}` in the batch.")
+            sample["proprio"] = state.unsqueeze(1) if state.ndim == 2 else state
+        return sample
+
+    def _deployment_inputs(self, batch: dict[str, Any]) -> tuple[Tensor, Tensor, Tensor, Tensor | None]:
+        """Causal inputs (x0, instruction context, s0) from a live or training-style batch."""
+        image = _input_image_from_batch(batch, self.config)
+        context, mask = self._text_context(batch, image.shape[0])
+        state = batch.get("proprio", batch.get(OBS_STATE)) if self.config.proprio_dim is not None else None
+        if state is not None and state.ndim == 3:
+            state = state[:, 0]
+        if state is not None and tuple(state.shape) != (image.shape[0], self.config.proprio_dim):
+            raise ValueError(
+                f"`{OBS_STATE}` must be [B, {self.config.proprio_dim}] (or [B, T, {self.config.proprio_dim}]), "
+                f"got {tuple(state.shape)}."
+            )
+        return image, context, mask, state
+
+    def _sampling_kwargs(self) -> dict[str, Any]:
+        return {
+            "action_horizon": self.config.action_horizon,
+            "num_inference_steps": self.config.num_inference_steps,
+            "sigma_shift": self.config.sigma_shift,
+            "seed": self.config.inference_seed,
+            "rand_device": self.config.rand_device,
+        }
+
+    # ---- inference ----------------------------------------------------------------------------
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **_: Any) -> Tensor:
+        """Batched action chunk `[B, action_horizon, action_dim]` (normalized units), causal in (x0, s0, task)."""
+        self.eval()
+        image, context, mask, state = self._deployment_inputs(batch)
+        actions = self.model.sample_actions(image, context, mask, state, **self._sampling_kwargs())
+        return actions.to(device=batch_device(batch), dtype=torch.float32)
+
+    @torch.no_grad()
+    def predict_video(self, batch: dict[str, Tensor]) -> Tensor:
+        """The future RGB frames `[B, T, 3, H, W]` in [0, 1] (T = model frames - 1, 8 for the paper)."""
+        self.eval()
+        image, context, mask, state = self._deployment_inputs(batch)
+        frames, _ = self.model.sample_joint(
+            image, context, mask, state, num_video_frames=self.config.model_video_frames, **self._sampling_kwargs()
+        )
+        return frames[:, 1:].to(device=batch_device(batch))

@@ -1,0 +1,254 @@
+"""DECOWAM's world model: LeRobot's `FastWAM` with the Stage-2 paths wired in one place.
+
+Every forward pass, training or sampling, builds the expert states through
+`_video_state` / `_action_state`, which add the paths' conditioning, and the
+residual adapters act through one forward hook per `MoTLayer` that covers both
+modes carrying video tokens (`joint` and `video_prefill`). Training, the joint
+video+action sampler and the cached action sampler therefore compute the same
+function. Both samplers are batched, unlike FastWAM's one-sample `infer_*`.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import torch
+from lerobot.policies.fastwam.wan import FastWAM
+
+from .paths import Conditioning, DecowamPaths
+
+
+def _adapt_video_tokens(adapters, layer_index: int, module, args, kwargs, output):
+    """Forward hook on `MoTLayer` `layer_index`: apply its adapter to the video tokens it emits."""
+    mode = kwargs.get("mode")
+    if mode == "joint":
+        return {**output, "video": adapters(layer_index, output["video"])}
+    if mode == "video_prefill":
+        tokens, keys, values = output
+        return adapters(layer_index, tokens), keys, values
+    return output
+
+
+class DecowamWorldModel(FastWAM):
+    """FastWAM plus `paths` (a `DecowamPaths`; all paths `None` in Stage 1)."""
+
+    def __init__(self, *, paths: DecowamPaths, **fastwam_kwargs: Any) -> None:
+        super().__init__(**fastwam_kwargs)
+        self.paths = paths.to(self.device)
+        if paths.adapters is not None:
+            for index, layer in enumerate(self.mot.layers):
+                layer.register_forward_hook(partial(_adapt_video_tokens, paths.adapters, index), with_kwargs=True)
+
+    # ---- the one place the paths meet the backbone -------------------------------------------
+
+    def condition(
+        self,
+        first_latents: torch.Tensor,
+        state: torch.Tensor | None,
+        context: torch.Tensor,
+        context_mask: torch.Tensor,
+    ) -> Conditioning:
+        """Per-sample conditioning from causal inputs: `e0 [B, C, 1, h, w]`, `s0 [B, S]`, text+proprio context."""
+        action_context = self.action_expert.text_embedding(context) if self.paths.needs_action_context else None
+        return self.paths.condition(first_latents, state, action_context, context_mask)
+
+    def _video_state(self, latents, timestep, context, context_mask, cond: Conditioning) -> dict[str, Any]:
+        state = self.video_expert.pre_dit(
+            x=latents,
+            timestep=timestep,
+            context=context,
+            context_mask=context_mask,
+            action=None,
+            fuse_vae_embedding_in_latents=True,
+        )
+        if cond.video_token_bias is not None:
+            state["tokens"] = state["tokens"] + cond.video_token_bias.to(state["tokens"].dtype)
+        return state
+
+    def _action_state(self, latents, timestep, context, context_mask, cond: Conditioning) -> dict[str, Any]:
+        state = self.action_expert.pre_dit(
+            action_tokens=latents, timestep=timestep, context=context, context_mask=context_mask
+        )
+        if cond.action_context_bias is not None:
+            state["context"] = state["context"] + cond.action_context_bias.to(state["context"].dtype)
+        return state
+
+    def _attention_mask(self, video_state: dict[str, Any], action_seq_len: int) -> torch.Tensor:
+        return self._build_mot_attention_mask(
+            video_seq_len=video_state["tokens"].shape[1],
+            action_seq_len=action_seq_len,
+            video_tokens_per_frame=int(video_state["meta"]["tokens_per_frame"]),
+            device=video_state["tokens"].device,
+        )
+
+    def _joint(self, video_state: dict[str, Any], action_state: dict[str, Any]) -> tuple[torch.Tensor, torch.Tensor]:
+        """One joint MoT pass: `(video flow [B, C, T, h, w], action flow [B, K, A])`."""
+        tokens = self.mot(
+            embeds_all={"video": video_state["tokens"], "action": action_state["tokens"]},
+            attention_mask=self._attention_mask(video_state, action_state["tokens"].shape[1]),
+            freqs_all={"video": video_state["freqs"], "action": action_state["freqs"]},
+            context_all={
+                name: {"context": s["context"], "mask": s["context_mask"]}
+                for name, s in (("video", video_state), ("action", action_state))
+            },
+            t_mod_all={"video": video_state["t_mod"], "action": action_state["t_mod"]},
+        )
+        return (
+            self.video_expert.post_dit(tokens["video"], video_state),
+            self.action_expert.post_dit(tokens["action"], action_state),
+        )
+
+    # ---- training -----------------------------------------------------------------------------
+
+    def training_loss(self, sample: dict[str, Any], tiled: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
+        """lambda_v L_video + lambda_a L_action (+ the paths' losses), with every term in the metrics."""
+        inputs = self.build_inputs(sample, tiled=tiled)
+        state = _current_state(sample.get("proprio"))
+        targets = self._sample_training_targets(inputs)
+        latents = inputs["input_latents"]
+        cond = self.condition(latents[:, :, :1], state, inputs["context"], inputs["context_mask"])
+        video_state = self._video_state(
+            targets["latents"], targets["timestep_video"], inputs["context"], inputs["context_mask"], cond
+        )
+        action_state = self._action_state(
+            targets["noisy_action"], targets["timestep_action"], inputs["context"], inputs["context_mask"], cond
+        )
+        pred_video, pred_action = self._joint(video_state, action_state)
+        loss_video = self._compute_training_video_loss(
+            inputs, pred_video, targets["target_video"], targets["timestep_video"]
+        )
+        loss_action = self._compute_training_action_loss(
+            inputs, pred_action, targets["target_action"], targets["timestep_action"]
+        )
+        total = self.loss_lambda_video * loss_video + self.loss_lambda_action * loss_action
+        metrics = {
+            "loss_video": self.loss_lambda_video * loss_video.item(),
+            "loss_action": self.loss_lambda_action * loss_action.item(),
+        }
+        if self.paths.future is not None or self.paths.base_arm is not None:
+            aux, aux_metrics = self.paths.losses(
+                cond, latents[:, :, 1:], state, inputs["action"], inputs["action_is_pad"]
+            )
+            total = total + aux
+            metrics.update(aux_metrics)
+        return total, metrics
+
+    # ---- sampling -----------------------------------------------------------------------------
+
+    def _prepare(self, image: torch.Tensor, context, context_mask, state):
+        """Encode `image [B, 3, H, W]` in [0, 1] and build context and conditioning for a batch."""
+        if image.ndim != 4 or image.shape[1] != 3:
+            raise ValueError(f"`image` must be [B, 3, H, W], got {tuple(image.shape)}.")
+        if image.shape[-2] % 16 or image.shape[-1] % 16:
+            raise ValueError(f"`image` height and width must be multiples of 16, got {tuple(image.shape[-2:])}.")
+        image = image.to(device=self.device, dtype=self.torch_dtype)
+        first_latents = self._encode_video_latents(image.unsqueeze(2))
+        context = context.to(device=self.device, dtype=self.torch_dtype)
+        context_mask = context_mask.to(device=self.device, dtype=torch.bool)
+        if state is not None:
+            state = state.to(device=self.device, dtype=self.torch_dtype)
+            context, context_mask = self._append_proprio_to_context(context, context_mask, state)
+        elif self.proprio_encoder is not None:
+            raise ValueError("This model was trained with proprio: `observation.state` is required.")
+        cond = self.condition(first_latents, state, context, context_mask)
+        return first_latents, context, context_mask, cond
+
+    def _noise(self, shape: tuple[int, ...], seed: int | None, rand_device: str) -> torch.Tensor:
+        generator = None if seed is None else torch.Generator(device=rand_device).manual_seed(int(seed))
+        noise = torch.randn(shape, generator=generator, device=rand_device, dtype=torch.float32)
+        return noise.to(device=self.device, dtype=self.torch_dtype)
+
+    def _schedule(self, scheduler, num_steps: int, sigma_shift: float | None, dtype: torch.dtype):
+        return scheduler.build_inference_schedule(
+            num_inference_steps=num_steps, device=self.device, dtype=dtype, shift_override=sigma_shift
+        )
+
+    @torch.no_grad()
+    def sample_actions(
+        self,
+        image: torch.Tensor,
+        context: torch.Tensor,
+        context_mask: torch.Tensor,
+        state: torch.Tensor | None,
+        action_horizon: int,
+        num_inference_steps: int = 10,
+        sigma_shift: float | None = None,
+        seed: int | None = None,
+        rand_device: str = "cpu",
+    ) -> torch.Tensor:
+        """Batched action chunk `[B, K, A]`: one cached pass over the first frame, then action-only steps."""
+        first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
+        batch = first_latents.shape[0]
+        zeros = torch.zeros((batch,), dtype=first_latents.dtype, device=self.device)
+        video_state = self._video_state(first_latents, zeros, context, context_mask, cond)
+        video_seq_len = int(video_state["tokens"].shape[1])
+        attention_mask = self._attention_mask(video_state, action_horizon)
+        kv_cache = self.mot.prefill_video_cache(
+            video_tokens=video_state["tokens"],
+            video_freqs=video_state["freqs"],
+            video_t_mod=video_state["t_mod"],
+            video_context_payload={"context": video_state["context"], "mask": video_state["context_mask"]},
+            video_attention_mask=attention_mask[:video_seq_len, :video_seq_len],
+        )
+        actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
+        timesteps, deltas = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
+        for step_t, delta in zip(timesteps, deltas, strict=True):
+            action_state = self._action_state(actions, step_t.expand(batch), context, context_mask, cond)
+            tokens = self.mot.forward_action_with_video_cache(
+                action_tokens=action_state["tokens"],
+                action_freqs=action_state["freqs"],
+                action_t_mod=action_state["t_mod"],
+                action_context_payload={"context": action_state["context"], "mask": action_state["context_mask"]},
+                video_kv_cache=kv_cache,
+                attention_mask=attention_mask,
+                video_seq_len=video_seq_len,
+            )
+            flow = self.action_expert.post_dit(tokens, action_state)
+            actions = self.infer_action_scheduler.step(flow, delta, actions)
+        return actions.float()
+
+    @torch.no_grad()
+    def sample_joint(
+        self,
+        image: torch.Tensor,
+        context: torch.Tensor,
+        context_mask: torch.Tensor,
+        state: torch.Tensor | None,
+        action_horizon: int,
+        num_video_frames: int,
+        num_inference_steps: int = 10,
+        sigma_shift: float | None = None,
+        seed: int | None = None,
+        rand_device: str = "cpu",
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Batched joint sampling: `(frames [B, T, 3, H, W] in [0, 1], actions [B, K, A])`.
+
+        Action noise is drawn exactly as in `sample_actions`, so with the same seed both
+        samplers return the same actions (the action tokens see only the first frame).
+        """
+        first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
+        batch, channels, _, height, width = first_latents.shape
+        latent_frames = (num_video_frames - 1) // int(self.vae.temporal_downsample_factor) + 1
+        actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
+        video = self._noise((batch, channels, latent_frames, height, width), seed, rand_device)
+        video[:, :, :1] = first_latents
+        video_steps = self._schedule(self.infer_video_scheduler, num_inference_steps, sigma_shift, video.dtype)
+        action_steps = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
+        for t_video, d_video, t_action, d_action in zip(*video_steps, *action_steps, strict=True):
+            video_state = self._video_state(video, t_video.expand(batch), context, context_mask, cond)
+            action_state = self._action_state(actions, t_action.expand(batch), context, context_mask, cond)
+            flow_video, flow_action = self._joint(video_state, action_state)
+            video = self.infer_video_scheduler.step(flow_video, d_video, video)
+            actions = self.infer_action_scheduler.step(flow_action, d_action, actions)
+            video[:, :, :1] = first_latents
+        frames = self.vae.decode(video).float()  # [B, 3, T, H, W] in [-1, 1]
+        frames = ((frames + 1.0) / 2.0).clamp(0.0, 1.0).permute(0, 2, 1, 3, 4)
+        return frames, actions.float()
+
+
+def _current_state(proprio: torch.Tensor | None) -> torch.Tensor | None:
+    """s0 `[B, D]` from a training proprio `[B, T, D]` (LeRobot loads every observation with its deltas)."""
+    if proprio is None:
+        return None
+    return proprio[:, 0] if proprio.ndim == 3 else proprio
