@@ -78,8 +78,8 @@ class DecowamConfig(FastWAMConfig):
     future_latent_dim: int = 64
     future_hidden_dim: int = 512
     factor_dim: int = 16
-    factor_hidden_dim: int = 256
-    factor_head_hidden_dim: int = 256
+    factor_hidden_dim: int = 320
+    factor_head_hidden_dim: int = 304
 
     # Path gains: eta_q, eta_ba, beta, and the gradient-reversal scale.
     future_context_scale: float = 1.0

@@ -1,0 +1,42 @@
+# Two commands for a new user: `make demo` and `make test`. Both install what they need.
+SHELL := /bin/bash
+VENV := .venv
+PY := $(VENV)/bin/python
+# `.python-version` selects Python 3.12 through pyenv where pyenv is present.
+PYTHON ?= $(shell command -v python3.12 || command -v python3)
+STAMP := $(VENV)/.installed
+
+.PHONY: install system-deps test demo benchmarks clean
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	@$(MAKE) --no-print-directory system-deps
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test]"
+	@touch $(STAMP)
+
+# FFmpeg's shared libraries let torchcodec decode videos; MuJoCo renders headless through EGL.
+system-deps:
+	@if ! ldconfig -p | grep -q libavutil || ! ldconfig -p | grep -q libEGL.so.1; then \
+		if [ "$$(id -u)" = 0 ]; then \
+			echo "Installing system packages: ffmpeg, libegl1"; \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq ffmpeg libegl1 >/dev/null; \
+		else \
+			echo "Please install the system packages ffmpeg and libegl1 (e.g. sudo apt-get install ffmpeg libegl1)."; exit 1; \
+		fi; \
+	fi
+
+test: install
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) -m pytest -q
+
+demo: install
+	HF_HUB_OFFLINE=1 $(PY) examples/demo.py
+
+benchmarks: install
+	$(PY) benchmarks/bench_inference.py
+	$(PY) benchmarks/bench_stage2.py
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache

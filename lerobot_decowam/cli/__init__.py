@@ -1,0 +1,1 @@
+"""Console scripts of the DECOWAM package."""

@@ -1,0 +1,70 @@
+"""Bad configuration and bad input get one sentence naming the field and the expected value."""
+
+from __future__ import annotations
+
+import logging
+
+import pytest
+import torch
+
+from lerobot_decowam.modeling_decowam import DecowamPolicy
+
+from .conftest import live_batch, tiny_config
+
+
+def test_stage2_without_backbone_is_refused():
+    with pytest.raises(ValueError, match="`stage=2` needs `backbone_path`"):
+        tiny_config(stage=2)
+
+
+def test_unknown_preset_and_stage():
+    with pytest.raises(ValueError, match="`preset` must be one of"):
+        tiny_config(preset="huge")
+    with pytest.raises(ValueError, match="`stage` must be 1 or 2"):
+        tiny_config(stage=3)
+
+
+def test_base_indices_out_of_range_for_a_2d_embodiment():
+    from lerobot.configs import FeatureType, PolicyFeature
+
+    features = {
+        "observation.image": PolicyFeature(type=FeatureType.VISUAL, shape=(3, 64, 64)),
+        "observation.state": PolicyFeature(type=FeatureType.STATE, shape=(2,)),
+    }
+    output = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(2,))}
+    kwargs = dict(action_dim=2, proprio_dim=2, input_features=features, output_features=output)
+    with pytest.raises(ValueError, match=r"`base_indices` \[7, 8, 9\] has indices .* sets `base_indices=\[\]`"):
+        tiny_config(arm_indices=[0, 1], **kwargs)
+    config = tiny_config(arm_indices=[0, 1], base_indices=[], stage=2, backbone_embedded=True, **kwargs)
+    assert config.active_paths() == {"adapters": True, "future_bottleneck": True, "base_arm": False, "ego_motion": False}
+
+
+def test_overlapping_channel_roles_are_refused():
+    with pytest.raises(ValueError, match="share channels \\[7\\]"):
+        tiny_config(arm_indices=[0, 1, 7])
+
+
+def test_embodiment_without_base_turns_base_paths_off_and_says_so(stage1_dir, caplog):
+    with caplog.at_level(logging.INFO, logger="lerobot_decowam"):
+        policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), base_indices=[], arm_indices=list(range(14))))
+    paths = policy.model.paths
+    assert paths.base_arm is None and paths.ego is None
+    assert paths.adapters is not None and paths.future is not None
+    assert sum("base/arm factorization and ego-motion token are off" in r.message for r in caplog.records) == 1
+
+
+def test_wrong_state_shape_names_the_field(stage1_dir):
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
+    obs = live_batch()
+    obs["observation.state"] = torch.randn(3, 12)
+    with pytest.raises(ValueError, match=r"`observation.state` must be \[B, 14\]"):
+        policy.predict_action_chunk(obs)
+
+
+def test_missing_state_and_task_are_named(stage1_dir):
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
+    obs = live_batch()
+    with pytest.raises(ValueError, match="`observation.state` is required"):
+        policy.predict_action_chunk({k: v for k, v in obs.items() if k != "observation.state"})
+    with pytest.raises(KeyError, match="needs a `task` string"):
+        policy.predict_action_chunk({k: v for k, v in obs.items() if k != "task"})

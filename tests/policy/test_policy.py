@@ -1,0 +1,187 @@
+"""DECOWAM as a LeRobot policy: the checks of LeRobot's own policy tests plus DECOWAM's contracts."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import pytest
+import torch
+from lerobot.configs import PreTrainedConfig
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+import lerobot_policy_decowam  # noqa: F401  (the module LeRobot's plugin discovery imports)
+from lerobot_decowam.configuration_decowam import DecowamConfig
+from lerobot_decowam.modeling_decowam import DecowamPolicy
+
+from .conftest import BATCH, live_batch, tiny_config, training_batch
+
+
+def _stage2(stage1_dir, **overrides) -> DecowamPolicy:
+    return DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), **overrides))
+
+
+def test_registered_name_resolves_policy_and_processors():
+    assert "decowam" in PreTrainedConfig.get_known_choices()
+    assert get_policy_class("decowam") is DecowamPolicy
+    config = tiny_config()
+    assert config.type == "decowam"
+    pre, post = make_pre_post_processors(config, dataset_stats=None)
+    assert pre is not None and post is not None
+
+
+def test_plugin_discovery_imports_the_distribution_module():
+    from importlib.metadata import distribution
+
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    assert distribution("lerobot_policy_decowam").metadata["Name"] == "lerobot_policy_decowam"
+    register_third_party_plugins()
+    assert "decowam" in PreTrainedConfig.get_known_choices()
+
+
+def test_config_round_trip(tmp_path):
+    config = tiny_config(use_ego_motion=False, base_indices=[7, 8, 9], lambda_q=0.3)
+    config._save_pretrained(tmp_path)
+    loaded = PreTrainedConfig.from_pretrained(tmp_path)
+    assert isinstance(loaded, DecowamConfig)
+    for field in dataclasses.fields(DecowamConfig):
+        assert getattr(loaded, field.name) == getattr(config, field.name), field.name
+
+
+def test_presets_fill_only_unset_fields():
+    config = DecowamConfig(preset="tiny", image_size=(96, 128), device="cpu")
+    assert config.image_size == (96, 128)
+    assert config.video_dit_config["hidden_dim"] == 128
+    paper = DecowamConfig(preset="paper", device="cpu", stage=2, backbone_embedded=True)
+    assert paper.image_size == (320, 384) and paper.video_dit_config["hidden_dim"] == 3072
+    assert (paper.action_horizon, paper.model_video_frames, paper.action_dim) == (48, 9, 14)
+
+
+def test_forward_does_not_mutate_the_batch(stage1_dir):
+    policy = _stage2(stage1_dir)
+    batch = training_batch()
+    before = copy.deepcopy(batch)
+    loss, metrics = policy.forward(batch)
+    assert torch.isfinite(loss)
+    for key in ("loss_video", "loss_action", "loss_q", "loss_disent"):
+        assert key in metrics
+    assert batch.keys() == before.keys()
+    for key, value in before.items():
+        if isinstance(value, torch.Tensor):
+            assert torch.equal(batch[key], value), key
+        else:
+            assert batch[key] == value
+
+
+def test_select_action_shapes_and_queue(stage1_dir):
+    policy = _stage2(stage1_dir, n_action_steps=5)
+    policy.reset()
+    obs = live_batch()
+    first = policy.select_action(obs)
+    assert first.shape == (BATCH, 14)
+    assert len(policy._action_queue) == 4
+    for _ in range(4):
+        policy.select_action(obs)
+    assert len(policy._action_queue) == 0
+    assert policy.predict_action_chunk(obs).shape == (BATCH, 48, 14)
+
+
+def test_predict_video_returns_eight_future_frames_in_unit_range(stage1_dir):
+    frames = _stage2(stage1_dir).predict_video(live_batch(batch=2))
+    assert frames.shape == (2, 8, 3, 64, 64)
+    assert frames.min() >= 0.0 and frames.max() <= 1.0
+
+
+def test_batched_prediction_matches_one_sample(stage1_dir):
+    policy = _stage2(stage1_dir)
+    obs = live_batch()
+    batched = policy.predict_action_chunk(obs)
+    first = {k: v[:1] for k, v in obs.items()}
+    torch.testing.assert_close(batched[:1], policy.predict_action_chunk(first), atol=1e-5, rtol=0)
+
+
+def test_joint_sampler_and_cached_sampler_agree(stage1_dir):
+    policy = _stage2(stage1_dir)
+    with torch.no_grad():
+        for p in policy.model.paths.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    inputs = policy._deployment_inputs(live_batch())
+    cached = policy.model.sample_actions(*inputs, **policy._sampling_kwargs())
+    _, joint = policy.model.sample_joint(*inputs, num_video_frames=9, **policy._sampling_kwargs())
+    torch.testing.assert_close(cached, joint, atol=1e-4, rtol=0)
+
+
+def test_actions_are_causal_in_current_frame_state_and_task(stage1_dir):
+    policy = _stage2(stage1_dir)
+    with torch.no_grad():
+        for p in policy.model.paths.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    batch = training_batch()
+    changed = copy.deepcopy(batch)
+    changed["observation.images.image"][:, 1:] = torch.rand_like(changed["observation.images.image"][:, 1:])
+    changed["observation.state"][:, 1:] += 3.0
+    changed["action"] += 1.0
+    reference = policy.predict_action_chunk(batch)
+    assert torch.equal(reference, policy.predict_action_chunk(changed))
+    current = copy.deepcopy(batch)
+    current["observation.state"][:, 0, 7:10] += 1.0
+    assert not torch.allclose(reference, policy.predict_action_chunk(current))
+
+
+def test_untrained_stage2_computes_the_stage1_function(stage1_dir):
+    stage1 = DecowamPolicy.from_pretrained(stage1_dir)
+    stage2 = _stage2(stage1_dir)
+    obs = live_batch()
+    torch.testing.assert_close(stage2.predict_action_chunk(obs), stage1.predict_action_chunk(obs), atol=1e-5, rtol=0)
+    torch.manual_seed(3)
+    loss1, m1 = stage1.forward(training_batch())
+    torch.manual_seed(3)
+    loss2, m2 = stage2.forward(training_batch())
+    assert m2["loss_video"] == pytest.approx(m1["loss_video"], abs=1e-5)
+    assert m2["loss_action"] == pytest.approx(m1["loss_action"], abs=1e-5)
+
+
+def test_text_encoder_runs_once_per_distinct_prompt(stage1_dir):
+    policy = _stage2(stage1_dir)
+    calls = []
+    encode = policy.prompt_contexts.encoder
+
+    def counting(prompts):
+        calls.append(list(prompts))
+        return encode(prompts)
+
+    policy.prompt_contexts.encoder = counting
+    policy.predict_action_chunk(live_batch())
+    policy.predict_action_chunk(live_batch(seed=5))
+    assert calls == [["pick up the box", "push the box"]]
+
+
+def test_precomputed_task_embeddings_replace_the_text_encoder(stage1_dir, tmp_path):
+    from lerobot_decowam.language import write_task_embeddings
+
+    obs = live_batch()
+    summary = write_task_embeddings(tmp_path, sorted(set(obs["task"])), preset="tiny")
+    assert summary["dim"] == 64 and summary["num_tasks"] == 2
+    with_encoder = _stage2(stage1_dir)
+    without = _stage2(stage1_dir, text_embeddings_path=str(tmp_path))
+    assert without.model.text_encoder is None
+    torch.testing.assert_close(without.predict_action_chunk(obs), with_encoder.predict_action_chunk(obs))
+    with pytest.raises(KeyError, match="no precomputed text embedding"):
+        without.predict_action_chunk({**obs, "task": ["an unseen task"] * BATCH})
+
+
+def test_processor_passes_images_through_and_round_trips_actions():
+    config = tiny_config()
+    stats = {
+        "observation.state": {"mean": torch.arange(14.0), "std": torch.full((14,), 2.0)},
+        "action": {"mean": torch.arange(14.0), "std": torch.full((14,), 3.0)},
+        "observation.images.image": {"mean": torch.full((3, 1, 1), 0.5), "std": torch.full((3, 1, 1), 0.1)},
+    }
+    pre, post = make_pre_post_processors(config, dataset_stats=stats)
+    image = torch.rand(3, 64, 64)
+    action = torch.randn(14)
+    out = pre({"observation.images.image": image, "observation.state": torch.arange(14.0), "action": action, "task": "x"})
+    assert torch.equal(out["observation.images.image"][0], image)
+    torch.testing.assert_close(out["observation.state"][0], torch.zeros(14))
+    torch.testing.assert_close(post(out["action"]), action.unsqueeze(0))

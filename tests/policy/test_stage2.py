@@ -1,0 +1,144 @@
+"""Stage 2: frozen backbone, lean verifiable checkpoints, and clear errors for bad backbones."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import torch
+from lerobot.policies.fastwam.configuration_fastwam import FastWAMConfig
+from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy
+from lerobot.policies.fastwam.wan import FastWAM
+from safetensors.torch import load_file
+
+from lerobot_decowam.modeling_decowam import DecowamPolicy, is_training_only
+from lerobot_decowam.presets import get_preset
+
+from .conftest import live_batch, tiny_config, training_batch
+
+
+def _backbone_state(policy) -> dict[str, torch.Tensor]:
+    return {k: v.clone() for k, v in policy.state_dict().items() if not k.startswith("model.paths.")}
+
+
+def test_stage2_trains_only_the_paths_and_leaves_the_backbone_bit_identical(stage1_dir, tmp_path):
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
+    start = load_file(str(stage1_dir / "model.safetensors"))
+    trainable = {id(p) for p in policy.get_optim_params()}
+    assert trainable == {id(p) for p in policy.model.paths.parameters()}
+    optimizer = torch.optim.AdamW(policy.get_optim_params(), lr=1e-2, weight_decay=0.1)
+    paths_before = {k: v.clone() for k, v in policy.model.paths.state_dict().items()}
+    for step in range(3):
+        loss, _ = policy.forward(training_batch(seed=step))
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    after = policy.state_dict()
+    for key, tensor in start.items():
+        assert torch.equal(after[key], tensor), key
+    assert any(not torch.equal(v, policy.model.paths.state_dict()[k]) for k, v in paths_before.items())
+
+
+def test_stage2_checkpoint_holds_only_paths_and_a_verified_backbone_reference(stage1_dir, tmp_path):
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
+    with torch.no_grad():
+        for p in policy.model.paths.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    policy.save_pretrained(tmp_path / "s2")
+    stored = load_file(str(tmp_path / "s2" / "model.safetensors"))
+    assert stored and all(k.startswith("model.paths.") for k in stored)
+    config = json.loads((tmp_path / "s2" / "config.json").read_text())
+    assert config["backbone_path"] == str(stage1_dir) and len(config["backbone_sha256"]) == 64
+    reloaded = DecowamPolicy.from_pretrained(tmp_path / "s2")
+    for key, value in policy.state_dict().items():
+        assert torch.equal(reloaded.state_dict()[key], value), key
+    obs = live_batch()
+    assert torch.equal(reloaded.predict_action_chunk(obs), policy.predict_action_chunk(obs))
+
+
+def test_backbone_hash_mismatch_is_refused(stage1_dir, tmp_path):
+    backbone = tmp_path / "backbone"
+    shutil.copytree(stage1_dir, backbone)
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(backbone)))
+    policy.save_pretrained(tmp_path / "s2")
+    weights = load_file(str(backbone / "model.safetensors"))
+    key = next(iter(weights))
+    weights[key] = weights[key] + 1.0
+    from safetensors.torch import save_file
+
+    save_file(weights, str(backbone / "model.safetensors"))
+    with pytest.raises(ValueError, match="sha256 .* the backbone changed"):
+        DecowamPolicy.from_pretrained(tmp_path / "s2")
+
+
+def test_corrupt_and_incompatible_backbones_get_one_clear_error(stage1_dir, tmp_path):
+    corrupt = tmp_path / "corrupt"
+    shutil.copytree(stage1_dir, corrupt)
+    (corrupt / "model.safetensors").write_bytes(b"not a safetensors file")
+    with pytest.raises(ValueError, match="not a readable safetensors file"):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(corrupt)))
+    with pytest.raises(ValueError, match=r"video_dit_config.hidden_dim=128, but this config has 256"):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), preset="small", image_size=(64, 64)))
+    with pytest.raises(FileNotFoundError, match="neither a local checkpoint directory nor a Hub id"):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "missing" / "dir")))
+    no_config = tmp_path / "no_config"
+    shutil.copytree(stage1_dir, no_config)
+    (no_config / "config.json").unlink()
+    with pytest.raises(FileNotFoundError, match="has no config.json"):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(no_config)))
+
+
+def test_a_lerobot_fastwam_checkpoint_is_a_valid_backbone(tmp_path):
+    tiny = get_preset("tiny", 14)
+    from lerobot_decowam.backbone.frozen_parts import build_tiny_text_encoder, build_tiny_vae, ByteTokenizer
+    from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
+
+    class OfflineFastWAM(FastWAMPolicy):
+        """LeRobot's FastWAM policy with small offline frozen parts instead of the Hub downloads."""
+
+        def _build_core_model(self, config):
+            video, action = WanVideoDiT(**config.video_dit_config), ActionDiT(**config.action_dit_config)
+            return FastWAM(
+                video_expert=video, action_expert=action, mot=MoT({"video": video, "action": action}),
+                vae=build_tiny_vae(torch.float32, "cpu"), text_encoder=build_tiny_text_encoder(torch.float32, "cpu"),
+                tokenizer=ByteTokenizer(48), text_dim=64, proprio_dim=14, device="cpu",
+            )
+
+    config = FastWAMConfig(
+        action_dim=14, proprio_dim=14, action_horizon=48, n_action_steps=48, num_video_frames=49,
+        action_video_freq_ratio=6, image_size=(64, 64), video_dit_config=tiny.video_dit,
+        action_dit_config=tiny.action_dit, base_model_id=None, device="cpu", torch_dtype="float32",
+    )
+    fastwam = OfflineFastWAM(config)
+    fastwam.save_pretrained(tmp_path / "fastwam")
+    assert json.loads((tmp_path / "fastwam" / "config.json").read_text())["type"] == "fastwam"
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "fastwam")))
+    for key, value in fastwam.state_dict().items():
+        assert torch.equal(policy.state_dict()[key], value), key
+
+
+def test_deployment_load_needs_no_teacher_or_heads(stage1_dir, tmp_path):
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
+    with torch.no_grad():
+        for p in policy.model.paths.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    policy.save_pretrained(tmp_path / "s2")
+    weights = load_file(str(tmp_path / "s2" / "model.safetensors"))
+    deployment = {k: v for k, v in weights.items() if not is_training_only(k)}
+    assert len(deployment) < len(weights)
+    from safetensors.torch import save_file
+
+    save_file(deployment, str(tmp_path / "s2" / "model.safetensors"))
+    reloaded = DecowamPolicy.from_pretrained(tmp_path / "s2")
+    obs = live_batch()
+    assert torch.equal(reloaded.predict_action_chunk(obs), policy.predict_action_chunk(obs))
+
+
+def test_checkpoint_from_other_path_switches_is_refused(stage1_dir, tmp_path):
+    DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), use_ego_motion=False)).save_pretrained(tmp_path / "s2")
+    config = json.loads((tmp_path / "s2" / "config.json").read_text())
+    config["use_ego_motion"] = True
+    (tmp_path / "s2" / "config.json").write_text(json.dumps(config))
+    with pytest.raises(ValueError, match="does not match this configuration's Stage-2 paths"):
+        DecowamPolicy.from_pretrained(tmp_path / "s2")
