@@ -161,14 +161,17 @@ class DecowamPolicy(FastWAMPolicy):
 
     @classmethod
     def _load_as_safetensor(cls, model: DecowamPolicy, model_file: str, map_location: str, strict: bool):
-        if not model.saves_paths_only:
+        # Stage 1 keeps FastWAM's shape-aware loader (cross-embodiment init from a FastWAM base).
+        if model.config.stage == 1:
             return super()._load_as_safetensor(model, model_file, map_location, strict)
         try:
             with safe_open(model_file, framework="pt") as handle:
                 stored = {key: handle.get_tensor(key) for key in handle.keys()}
         except Exception as exc:  # safetensors raises several types for a damaged file
             raise ValueError(f"Checkpoint weights {model_file} are not a readable safetensors file ({exc}).") from exc
-        expected = {k: v for k, v in model.state_dict().items() if k.startswith(PATHS_PREFIX)}
+        expected = {
+            k: v for k, v in model.state_dict().items() if k.startswith(PATHS_PREFIX) or not model.saves_paths_only
+        }
         missing = sorted(k for k in set(expected) - set(stored) if not is_training_only(k))
         unexpected = sorted(set(stored) - set(expected))
         if missing or unexpected:

@@ -7,13 +7,11 @@ import shutil
 
 import pytest
 import torch
-from lerobot.policies.fastwam.configuration_fastwam import FastWAMConfig
 from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy
-from lerobot.policies.fastwam.wan import FastWAM
 from safetensors.torch import load_file
 
 from lerobot_decowam.modeling_decowam import DecowamPolicy, is_training_only
-from lerobot_decowam.presets import get_preset
+from lerobot_decowam.backbone.fastwam_baseline import offline_fastwam_policy
 
 from .conftest import live_batch, tiny_config, training_batch
 
@@ -90,32 +88,15 @@ def test_corrupt_and_incompatible_backbones_get_one_clear_error(stage1_dir, tmp_
 
 
 def test_a_lerobot_fastwam_checkpoint_is_a_valid_backbone(tmp_path):
-    tiny = get_preset("tiny", 14)
-    from lerobot_decowam.backbone.frozen_parts import build_tiny_text_encoder, build_tiny_vae, ByteTokenizer
-    from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
-
-    class OfflineFastWAM(FastWAMPolicy):
-        """LeRobot's FastWAM policy with small offline frozen parts instead of the Hub downloads."""
-
-        def _build_core_model(self, config):
-            video, action = WanVideoDiT(**config.video_dit_config), ActionDiT(**config.action_dit_config)
-            return FastWAM(
-                video_expert=video, action_expert=action, mot=MoT({"video": video, "action": action}),
-                vae=build_tiny_vae(torch.float32, "cpu"), text_encoder=build_tiny_text_encoder(torch.float32, "cpu"),
-                tokenizer=ByteTokenizer(48), text_dim=64, proprio_dim=14, device="cpu",
-            )
-
-    config = FastWAMConfig(
-        action_dim=14, proprio_dim=14, action_horizon=48, n_action_steps=48, num_video_frames=49,
-        action_video_freq_ratio=6, image_size=(64, 64), video_dit_config=tiny.video_dit,
-        action_dit_config=tiny.action_dit, base_model_id=None, device="cpu", torch_dtype="float32",
-    )
-    fastwam = OfflineFastWAM(config)
+    fastwam = offline_fastwam_policy(tiny_config())
+    assert isinstance(fastwam, FastWAMPolicy)
     fastwam.save_pretrained(tmp_path / "fastwam")
     assert json.loads((tmp_path / "fastwam" / "config.json").read_text())["type"] == "fastwam"
     policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "fastwam")))
     for key, value in fastwam.state_dict().items():
         assert torch.equal(policy.state_dict()[key], value), key
+    obs = live_batch(batch=1)
+    torch.testing.assert_close(policy.predict_action_chunk(obs), fastwam.predict_action_chunk(obs), atol=1e-5, rtol=0)
 
 
 def test_deployment_load_needs_no_teacher_or_heads(stage1_dir, tmp_path):
@@ -142,3 +123,25 @@ def test_checkpoint_from_other_path_switches_is_refused(stage1_dir, tmp_path):
     (tmp_path / "s2" / "config.json").write_text(json.dumps(config))
     with pytest.raises(ValueError, match="does not match this configuration's Stage-2 paths"):
         DecowamPolicy.from_pretrained(tmp_path / "s2")
+
+
+def test_self_contained_export_loads_without_its_backbone(stage1_dir, tmp_path):
+    from lerobot_decowam.cli.export import main as export_main
+
+    backbone = tmp_path / "backbone"
+    shutil.copytree(stage1_dir, backbone)
+    policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(backbone)))
+    with torch.no_grad():
+        for p in policy.model.paths.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    policy.save_pretrained(tmp_path / "s2")
+    assert export_main(["--checkpoint", str(tmp_path / "s2"), "--output", str(tmp_path / "full")]) == 0
+    assert export_main(["--checkpoint", str(tmp_path / "s2"), "--output", str(tmp_path / "deploy"), "--deployment"]) == 0
+    shutil.rmtree(backbone)
+    obs = live_batch()
+    expected = policy.predict_action_chunk(obs)
+    for name in ("full", "deploy"):
+        exported = DecowamPolicy.from_pretrained(tmp_path / name)
+        assert exported.config.backbone_embedded
+        assert torch.equal(exported.predict_action_chunk(obs), expected), name
+    assert (tmp_path / "deploy" / "model.safetensors").stat().st_size < (tmp_path / "full" / "model.safetensors").stat().st_size
