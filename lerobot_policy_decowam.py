@@ -1,3 +1,3 @@
 """Entry point for LeRobot's plugin discovery, which imports this exact module name."""
 
-import lerobot_decowam  # noqa: F401  (registers the `decowam` policy type)
+import lerobot_decowam.configuration_decowam  # noqa: F401  (registers the `decowam` policy type)

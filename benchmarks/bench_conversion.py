@@ -1,0 +1,164 @@
+#!/usr/bin/env python
+"""Conversion throughput against its floor (encoding the same frames alone), and peak memory.
+
+    python benchmarks/bench_conversion.py [--episodes 4] [--seconds 20] [--shape 240x320]
+        [--vcodec libsvtav1] [--long-minutes 10]
+
+The floor encodes exactly the frames the conversion writes (the aligned 15 Hz frames of the
+same episodes) with the same codec settings, through PyAV, with no reading, alignment or
+dataset writing. Every figure is measured in the same run, so the ratios are comparable on
+any machine; the output is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import av  # noqa: E402
+import numpy as np  # noqa: E402
+
+from lerobot_decowam.armdog.convert import ConvertConfig, convert  # noqa: E402
+from lerobot_decowam.armdog.episode import EpisodeOptions, align_episode  # noqa: E402
+from lerobot_decowam.armdog.frames import FrameReader  # noqa: E402
+from lerobot_decowam.armdog.schema import find_raw_files, read_episode  # noqa: E402
+from lerobot_decowam.armdog.synthetic import write_synthetic_corpus, write_synthetic_episode  # noqa: E402
+from lerobot_decowam.armdog.writer import VideoOptions  # noqa: E402
+
+
+def aligned_frames(path: Path, fps: int) -> list[np.ndarray]:
+    ep = read_episode(path)
+    try:
+        _, _, idx, _ = align_episode(ep, EpisodeOptions(repo_id="bench", fps=fps))
+        reader = FrameReader(ep.cameras["head"], None)
+        return [reader.get(int(i)) for i in idx["head"]]
+    finally:
+        ep.close()
+
+
+def encode_only(frames: list[np.ndarray], out: Path, video: VideoOptions, fps: int) -> None:
+    """Encode frames to mp4 with the codec settings LeRobot's writer uses for `video`."""
+    enc = video.rgb_encoder()
+    with av.open(str(out), "w") as container:
+        options = enc.get_codec_options(video.encoder_threads, as_strings=True)
+        stream = container.add_stream(enc.vcodec, rate=fps, options=options)
+        stream.pix_fmt = enc.pix_fmt
+        stream.height, stream.width = frames[0].shape[:2]
+        for frame in frames:
+            for packet in stream.encode(av.VideoFrame.from_ndarray(frame, format="rgb24")):
+                container.mux(packet)
+        for packet in stream.encode():
+            container.mux(packet)
+
+
+def floor_seconds(paths: list[Path], video: VideoOptions, fps: int, processes: int, tmp: Path) -> tuple[float, int]:
+    """Encode-only wall time for all episodes split over `processes` (frames decoded beforehand)."""
+    frames = {p: aligned_frames(p, fps) for p in paths}
+    n = sum(len(f) for f in frames.values())
+    if processes == 1:
+        start = time.perf_counter()
+        for i, p in enumerate(paths):
+            encode_only(frames[p], tmp / f"floor_{i}.mp4", video, fps)
+        return time.perf_counter() - start, n
+    import multiprocessing as mp
+
+    global _FRAMES
+    _FRAMES = frames
+    with mp.get_context("fork").Pool(processes) as pool:  # fork: children inherit the decoded frames
+        chunks = [paths[i::processes] for i in range(processes)]
+        start = time.perf_counter()
+        pool.map(_encode_frames_job, [([str(p) for p in c], str(tmp), video.to_dict(), fps) for c in chunks])
+        return time.perf_counter() - start, n
+
+
+_FRAMES: dict = {}
+
+
+def _encode_frames_job(args) -> None:
+    paths, out_dir, video, fps = args
+    for p in paths:
+        encode_only(_FRAMES[Path(p)], Path(out_dir) / f"floor_{Path(p).stem}_{Path(p).parent.name}.mp4",
+                    VideoOptions(**video), fps)
+
+
+def conversion_seconds(raw: Path, out: Path, video: VideoOptions, workers: int) -> tuple[float, int]:
+    if out.exists():
+        shutil.rmtree(out)
+    start = time.perf_counter()
+    summary = convert(ConvertConfig(raw_root=raw, output_root=out, repo_id="bench/armdog", workers=workers,
+                                    video=video, text_encoder="none"))
+    return time.perf_counter() - start, summary.frames
+
+
+def peak_memory(tmp: Path, minutes: float, shape: tuple[int, int], video: VideoOptions) -> dict:
+    """Peak RSS of a separate process converting one long JPEG episode."""
+    raw = tmp / "long_raw"
+    path = raw / "long" / "episode.hdf5"
+    write_synthetic_episode(path, seconds=minutes * 60, camera_shape=shape, jpeg=True, seed=7)
+    code = (
+        "import sys, resource; sys.path.insert(0, %r)\n"
+        "from pathlib import Path\n"
+        "from lerobot_decowam.armdog.convert import ConvertConfig, convert\n"
+        "from lerobot_decowam.armdog.writer import VideoOptions\n"
+        "s = convert(ConvertConfig(raw_root=Path(%r), output_root=Path(%r), repo_id='bench/long',"
+        " video=VideoOptions(**%r), text_encoder='none'))\n"
+        "print(s.frames, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"
+    ) % (str(ROOT), str(raw), str(tmp / "long_out"), video.to_dict())
+    start = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    frames, rss_kb = (int(v) for v in res.stdout.strip().splitlines()[-1].split())
+    return {"minutes": minutes, "frames": frames, "raw_file_mb": round(path.stat().st_size / 2**20, 1),
+            "peak_rss_mb": round(rss_kb / 1024, 1), "seconds": round(time.perf_counter() - start, 1)}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--episodes", type=int, default=4)
+    p.add_argument("--seconds", type=float, default=20.0)
+    p.add_argument("--shape", default="240x320", help="camera HxW")
+    p.add_argument("--vcodec", default="libsvtav1")
+    p.add_argument("--preset", default=None)
+    p.add_argument("--long-minutes", type=float, default=10.0, help="0 skips the memory measurement")
+    args = p.parse_args()
+    shape = tuple(int(v) for v in args.shape.split("x"))
+    preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
+    video = VideoOptions(vcodec=args.vcodec, preset=preset)
+    fps = 15
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        raw = tmp / "raw"
+        write_synthetic_corpus(raw, {"bench": ("move the box", args.episodes)}, seconds=args.seconds,
+                               camera_shape=shape)
+        paths = find_raw_files(raw)
+        floor1, n = floor_seconds(paths, video, fps, 1, tmp)
+        floor2, _ = floor_seconds(paths, video, fps, 2, tmp)
+        conv1, frames = conversion_seconds(raw, tmp / "out1", video, 1)
+        conv2, _ = conversion_seconds(raw, tmp / "out2", video, 2)
+        assert frames == n
+        result = {
+            "setup": {"episodes": args.episodes, "seconds": args.seconds, "camera_shape": list(shape),
+                      "frames": n, "vcodec": args.vcodec, "preset": preset},
+            "floor_fps_1proc": round(n / floor1, 1),
+            "floor_fps_2proc": round(n / floor2, 1),
+            "conversion_fps_1worker": round(n / conv1, 1),
+            "conversion_fps_2workers": round(n / conv2, 1),
+            "ratio_to_floor_1worker": round(conv1 / floor1, 3),
+            "ratio_to_floor_2workers": round(conv2 / floor2, 3),
+            "speedup_1_to_2_workers": round(conv1 / conv2, 3),
+        }
+        if args.long_minutes > 0:
+            result["long_episode"] = peak_memory(tmp, args.long_minutes, shape, video)
+        print(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,265 @@
+"""Batch conversion: scan, convert episodes in worker processes, resume, shard, then merge.
+
+Work state lives under `<output_root>/.armdog/`: `run.json` (the options a resume must
+match), `parts/<key>/` (one finished one-episode dataset per converted source, complete
+once it holds its integrity record) and `quarantine/<key>.json` (one record per rejected
+source). A resumed run skips every source that already has one of the two, so nothing is
+redone or written twice. `merge_parts` then joins the parts, in source order, into the
+final dataset.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import logging
+import multiprocessing as mp
+import os
+import time
+import zlib
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from tqdm import tqdm
+
+from . import __version__
+from .episode import RECORD_NAME, EpisodeOptions, convert_episode
+from .faults import Thresholds
+from .scan import ScanResult, majority_layout, mark_duplicates, part_key, scan_file
+from .schema import Rejected, find_raw_files
+from .writer import VideoOptions
+
+logger = logging.getLogger(__name__)
+WORK_DIR = ".armdog"
+
+
+class ConversionError(Exception):
+    """Bad arguments or an output folder in a state the requested run cannot continue from."""
+
+
+@dataclass
+class ConvertConfig:
+    """All options of one conversion run (see `converters/armdog_to_lerobot.py --help`)."""
+
+    raw_root: Path
+    output_root: Path
+    repo_id: str
+    fps: int = 15
+    workers: int = 1
+    splits: Path | None = None
+    image_size: tuple[int, int] | None = None
+    depth: bool = False
+    resume: bool = False
+    shard: tuple[int, int] | None = None  # (i, n): convert only sources whose hash is i mod n; no merge
+    thresholds: Thresholds = field(default_factory=Thresholds)
+    video: VideoOptions = field(default_factory=VideoOptions)
+    text_encoder: str = "tiny"
+    license: str = "cc-by-4.0"
+    keep_parts: bool = False
+
+    def episode_options(self, layout: dict | None) -> EpisodeOptions:
+        return EpisodeOptions(repo_id=self.repo_id, fps=self.fps, layout=layout, image_size=self.image_size,
+                              depth=self.depth, thresholds=self.thresholds, video=self.video)
+
+    def fixed(self) -> dict:
+        """Options that every part of one dataset must share."""
+        return {"repo_id": self.repo_id, "fps": self.fps, "image_size": list(self.image_size or []) or None,
+                "depth": self.depth, "thresholds": self.thresholds.to_dict(), "video": self.video.to_dict()}
+
+    def to_dict(self) -> dict:
+        d = asdict(self)
+        d["raw_root"] = str(self.raw_root) if self.raw_root else None
+        d["output_root"] = str(self.output_root)
+        d["splits"] = str(self.splits) if self.splits else None
+        return d
+
+
+@dataclass
+class Summary:
+    """Counts of one run; `converted` and `quarantined` cover every input exactly once."""
+
+    inputs: int
+    converted: int
+    quarantined: int
+    frames: int
+    seconds: float
+    merged: bool
+
+    @property
+    def ok(self) -> bool:
+        return self.converted > 0
+
+
+def in_shard(source: str, shard: tuple[int, int] | None) -> bool:
+    return shard is None or zlib.crc32(source.encode()) % shard[1] == shard[0]
+
+
+def _write_json(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+    os.replace(tmp, path)
+
+
+def _quiet_encoders() -> None:
+    import av
+
+    av.logging.set_level(av.logging.ERROR)
+    logging.getLogger("lerobot").setLevel(logging.WARNING)
+
+
+def _scan_task(raw_root: str, path: str, depth: bool) -> ScanResult:
+    return scan_file(Path(raw_root), Path(path), depth)
+
+
+def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOptions) -> tuple[str, dict]:
+    """Worker entry point: ("ok", record) or ("rejected", quarantine record); never raises for bad input."""
+    _quiet_encoders()
+    part = Path(work) / "parts" / part_key(scan.source)
+    try:
+        record = convert_episode(Path(raw_root) / scan.source, scan.source, part, options, scan.sha256,
+                                 scan.fingerprint)
+        return "ok", record
+    except Rejected as rej:
+        return "rejected", quarantine_record(scan.source, rej.reason, rej.detail, scan.sha256)
+    except Exception as exc:  # bad bytes deep inside a file surface as arbitrary library errors
+        detail = f"conversion failed ({type(exc).__name__}: {exc})."
+        return "rejected", quarantine_record(scan.source, "unreadable", detail, scan.sha256)
+
+
+def quarantine_record(source: str, reason: str, detail: str, sha256: str | None, duplicate_of: str | None = None
+                      ) -> dict:
+    record = {"source": source, "reason": reason, "detail": detail, "sha256": sha256}
+    if duplicate_of is not None:
+        record["duplicate_of"] = duplicate_of
+    return record
+
+
+def _prepare_workdir(config: ConvertConfig) -> Path:
+    out = config.output_root
+    work = out / WORK_DIR
+    entries = [p for p in out.iterdir() if not (config.shard is not None and p.name == WORK_DIR)] if out.exists() else []
+    if entries and not config.resume:
+        raise ConversionError(f"--output-root {out} is not empty; pass --resume to continue a run or choose a new folder.")
+    if config.resume and (out / "meta" / "armdog" / "conversion.json").exists() and not work.exists():
+        raise ConversionError(f"--output-root {out} holds a finished conversion; there is nothing to resume.")
+    work.mkdir(parents=True, exist_ok=True)
+    return work
+
+
+def _noop() -> None:
+    return None
+
+
+def _pool(workers: int) -> cf.Executor | None:
+    """Worker processes, forked where the platform allows (no re-import of torch and LeRobot per worker).
+
+    The workers are started at once, before any progress-bar thread exists in this process.
+    """
+    if workers <= 1:
+        return None
+    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method),
+                                  initializer=_quiet_encoders)
+    for fut in [pool.submit(_noop) for _ in range(workers)]:
+        fut.result()
+    return pool
+
+
+def _map(pool: cf.Executor | None, fn, jobs: list[tuple]):
+    """Yield fn(*job) results as they complete (in-process when `pool` is None)."""
+    if pool is None:
+        for job in jobs:
+            yield fn(*job)
+        return
+    futures = [pool.submit(fn, *job) for job in jobs]
+    for fut in cf.as_completed(futures):
+        yield fut.result()
+
+
+def scan_sources(config: ConvertConfig, pool: cf.Executor | None) -> tuple[list[str], list[ScanResult]]:
+    """Sources of this run (shard applied) and their scan results in source order."""
+    if not config.raw_root.is_dir():
+        raise ConversionError(f"--raw-root {config.raw_root} is not a directory.")
+    files = [p for p in find_raw_files(config.raw_root) if in_shard(p.relative_to(config.raw_root).as_posix(),
+                                                                        config.shard)]
+    sources = [p.relative_to(config.raw_root).as_posix() for p in files]
+    jobs = [(str(config.raw_root), str(p), config.depth) for p in files]
+    results = list(tqdm(_map(pool, _scan_task, jobs), total=len(jobs), desc="scan", unit="file", leave=False))
+    return sources, sorted(results, key=lambda r: r.source)
+
+
+def convert(config: ConvertConfig) -> Summary:
+    """Run a conversion; returns its summary. Raises `ConversionError` for bad arguments only."""
+    if config.fps <= 0:
+        raise ConversionError(f"--fps must be a positive integer, got {config.fps}.")
+    if config.workers < 1:
+        raise ConversionError(f"--workers must be at least 1, got {config.workers}.")
+    if config.splits is not None:
+        from .splits import load_split_spec
+
+        try:
+            load_split_spec(config.splits)  # fail on a bad file before any work
+        except ValueError as exc:
+            raise ConversionError(str(exc)) from exc
+    work = _prepare_workdir(config)
+    _quiet_encoders()
+    started = time.perf_counter()
+    pool = _pool(config.workers)
+    try:
+        sources, scans = scan_sources(config, pool)
+        mark_duplicates(scans)
+        run_path = work / "run.json"
+        previous = json.loads(run_path.read_text()) if run_path.exists() else None
+        if previous is not None and previous["fixed"] != config.fixed():
+            raise ConversionError(f"the options differ from the interrupted run's ({previous['fixed']}); "
+                                  f"resume with the same options.")
+        layout = previous["layout"] if previous else majority_layout(scans)
+        _write_json(run_path, {"fixed": config.fixed(), "layout": layout, "shard": config.shard,
+                               "version": __version__})
+        _write_json(work / "inputs" / f"{_shard_name(config.shard)}.json", sources)
+
+        todo = []
+        for scan in scans:
+            key = part_key(scan.source)
+            if (work / "parts" / key / RECORD_NAME).exists() or (work / "quarantine" / f"{key}.json").exists():
+                continue
+            if scan.reason is not None:
+                record = quarantine_record(scan.source, scan.reason, scan.detail, scan.sha256, scan.duplicate_of)
+                _save_quarantine(work, record)
+                continue
+            todo.append(scan)
+        options = config.episode_options(layout)
+        jobs = [(str(config.raw_root), scan, str(work), options) for scan in todo]
+        frames = 0
+        bar = tqdm(total=len(jobs), desc="convert", unit="episode")
+        for status, record in _map(pool, _convert_task, jobs):
+            if status == "ok":
+                frames += record["frames"]
+            else:
+                _save_quarantine(work, record)
+            elapsed = max(time.perf_counter() - started, 1e-9)
+            bar.set_postfix(frames=frames, fps=f"{frames / elapsed:.1f}")
+            bar.update(1)
+        bar.close()
+    finally:
+        if pool is not None:
+            pool.shutdown()
+
+    if config.shard is not None:
+        converted = len(list((work / "parts").glob(f"*/{RECORD_NAME}"))) if (work / "parts").exists() else 0
+        quarantined = len(list((work / "quarantine").glob("*.json"))) if (work / "quarantine").exists() else 0
+        return Summary(len(sources), converted, quarantined, frames, time.perf_counter() - started, merged=False)
+
+    from .merge import merge_parts
+
+    return merge_parts([config.output_root], config, started=started)
+
+
+def _shard_name(shard: tuple[int, int] | None) -> str:
+    return "all" if shard is None else f"shard-{shard[0]:03d}-of-{shard[1]:03d}"
+
+
+def _save_quarantine(work: Path, record: dict) -> None:
+    tqdm.write(f"quarantined {record['source']}: {record['reason']}: {record['detail']}")
+    _write_json(work / "quarantine" / f"{part_key(record['source'])}.json", record)

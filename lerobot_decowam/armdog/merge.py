@@ -1,0 +1,146 @@
+"""Join finished parts (from one run or several shards) into the final LeRobotDataset.
+
+Episode indices follow the sources' sorted relative paths, so the same input gives the same
+indices whatever the number of workers or shards. The merge is also where cross-shard
+duplicates are found, every input is accounted for exactly once, and `meta/armdog/` is
+written.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import shutil
+import time
+from collections import Counter
+from pathlib import Path
+
+from lerobot.datasets.aggregate import aggregate_datasets
+
+from . import __version__
+from .convert import WORK_DIR, ConversionError, ConvertConfig, Summary, _write_json, quarantine_record
+from .episode import RECORD_NAME
+
+logger = logging.getLogger(__name__)
+META_DIR = Path("meta") / "armdog"
+
+
+def _load_work(work: Path) -> tuple[list[str], list[tuple[dict, Path]], list[dict], dict]:
+    run = json.loads((work / "run.json").read_text())
+    sources: list[str] = []
+    for f in sorted((work / "inputs").glob("*.json")):
+        sources.extend(json.loads(f.read_text()))
+    parts = [(json.loads(p.read_text()), p.parent) for p in sorted((work / "parts").glob(f"*/{RECORD_NAME}"))] \
+        if (work / "parts").exists() else []
+    quarantine = [json.loads(p.read_text()) for p in sorted((work / "quarantine").glob("*.json"))] \
+        if (work / "quarantine").exists() else []
+    return sources, parts, quarantine, run
+
+
+def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float | None = None) -> Summary:
+    """Merge the parts under each `<root>/.armdog/` into `config.output_root` and write `meta/armdog/`."""
+    started = time.perf_counter() if started is None else started
+    out = config.output_root
+    inputs: set[str] = set()
+    parts: list[tuple[dict, Path]] = []
+    quarantine: list[dict] = []
+    runs = []
+    for root in shard_roots:
+        work = root / WORK_DIR
+        if not (work / "run.json").exists():
+            raise ConversionError(f"{root} holds no conversion work folder {WORK_DIR}/ to merge.")
+        s, p, q, run = _load_work(work)
+        inputs.update(s)
+        parts.extend(p)
+        quarantine.extend(q)
+        runs.append(run)
+    for run in runs[1:]:
+        if run["fixed"] != runs[0]["fixed"] or run["layout"] != runs[0]["layout"]:
+            raise ConversionError("the shards were converted with different options or layouts; they cannot be merged.")
+
+    # Cross-shard duplicates: keep the earliest source of each recording.
+    parts.sort(key=lambda item: item[0]["source"])
+    kept, seen = [], {}
+    for record, root in parts:
+        if record["fingerprint"] in seen:
+            quarantine.append(quarantine_record(
+                record["source"], "duplicate",
+                f"same recording as {seen[record['fingerprint']]} (identical stream timestamps and values).",
+                record["sha256"], seen[record["fingerprint"]]))
+        else:
+            seen[record["fingerprint"]] = record["source"]
+            kept.append((record, root))
+    for i, (record, _) in enumerate(kept):
+        record["episode_index"] = i
+    index_of = {r["source"]: r["episode_index"] for r, _ in kept}
+    for q in quarantine:
+        if q["reason"] == "duplicate":
+            q["duplicate_of_episode_index"] = index_of.get(q.get("duplicate_of"))
+    quarantine.sort(key=lambda q: q["source"])
+    _check_accounting(inputs, [r for r, _ in kept], quarantine)
+
+    if kept:
+        tmp = out / WORK_DIR / "merged"
+        if tmp.exists():
+            shutil.rmtree(tmp)
+        aggregate_datasets(repo_ids=[config.repo_id] * len(kept), aggr_repo_id=config.repo_id,
+                           roots=[root for _, root in kept], aggr_root=tmp)
+        for name in ("data", "videos", "meta"):
+            if (out / name).exists():
+                shutil.rmtree(out / name)
+            if (tmp / name).exists():
+                shutil.move(str(tmp / name), str(out / name))
+    meta = out / META_DIR
+    meta.mkdir(parents=True, exist_ok=True)
+    records = [r for r, _ in kept]
+    _write_jsonl(meta / "integrity.jsonl", records)
+    _write_jsonl(meta / "quarantine.jsonl", quarantine)
+
+    splits = None
+    if config.splits is not None and records:
+        from .splits import compute_splits, load_split_spec
+
+        splits = compute_splits(records, load_split_spec(config.splits))
+        _write_json(meta / "splits.json", splits)
+    embeddings = None
+    tasks = sorted({r["instruction"] for r in records})
+    if config.text_encoder != "none" and records:
+        from lerobot_decowam.language import write_task_embeddings
+
+        embeddings = write_task_embeddings(out, tasks, preset=config.text_encoder)
+    frames = sum(r["frames"] for r in records)
+    summary = Summary(len(inputs), len(records), len(quarantine), frames, time.perf_counter() - started, merged=True)
+    conversion = {
+        "converter": "lerobot_decowam.armdog", "converter_version": __version__,
+        "raw_schema_version": 1, "arguments": config.to_dict(), "layout": runs[0]["layout"],
+        "counts": {"inputs": len(inputs), "converted": len(records), "quarantined": len(quarantine),
+                   "frames": frames, "tasks": len(tasks),
+                   "quarantine_by_reason": dict(sorted(Counter(q["reason"] for q in quarantine).items()))},
+        "text_embeddings": embeddings, "splits_manifest_hash": splits["manifest_hash"] if splits else None,
+        "seconds": round(summary.seconds, 3),
+    }
+    _write_json(meta / "conversion.json", conversion)
+    if records:
+        from .datasheet import write_dataset_card
+
+        write_dataset_card(out, records, quarantine, conversion, splits, config.license)
+    if not config.keep_parts:
+        for root in shard_roots:
+            shutil.rmtree(root / WORK_DIR, ignore_errors=True)
+    return summary
+
+
+def _check_accounting(inputs: set[str], records: list[dict], quarantine: list[dict]) -> None:
+    """Every input is in exactly one of the two logs; anything else is a converter bug."""
+    converted = [r["source"] for r in records]
+    rejected = [q["source"] for q in quarantine]
+    both = set(converted) & set(rejected)
+    missing = inputs - set(converted) - set(rejected)
+    repeated = [s for s, n in Counter(converted + rejected).items() if n > 1]
+    if both or missing or repeated:
+        raise RuntimeError(f"accounting failed: missing {sorted(missing)}, in both logs {sorted(both)}, "
+                           f"repeated {sorted(repeated)}.")
+
+
+def _write_jsonl(path: Path, rows: list[dict]) -> None:
+    path.write_text("".join(json.dumps(r, sort_keys=True) + "\n" for r in rows))

@@ -1,0 +1,51 @@
+"""Immutable split manifests: split name -> task-folder globs -> episode indices and source hashes.
+
+The manifest hash covers, per split, the sorted (episode index, source, sha256) triples and
+the globs that selected them, and nothing that varies between runs (no paths, times or
+worker counts), so converting the same input again reproduces it bit for bit.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import hashlib
+import json
+from pathlib import Path
+
+import yaml
+
+
+def load_split_spec(path: Path) -> dict[str, list[str]]:
+    """Read a YAML mapping of split name to a list of task-folder glob patterns."""
+    try:
+        spec = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f"--splits {path} cannot be read as YAML ({exc}).") from exc
+    if not isinstance(spec, dict) or not spec:
+        raise ValueError(f"--splits {path} must be a non-empty mapping of split name to a list of globs.")
+    for name, globs in spec.items():
+        if not isinstance(name, str) or not isinstance(globs, list) or not globs \
+                or not all(isinstance(g, str) for g in globs):
+            raise ValueError(f"split {name!r} in {path} must map to a non-empty list of glob strings, got {globs!r}.")
+    return {name: list(globs) for name, globs in spec.items()}
+
+
+def compute_splits(records: list[dict], spec: dict[str, list[str]]) -> dict:
+    """Build the `splits.json` content from integrity records (with `episode_index` assigned)."""
+    splits = {}
+    for name, globs in spec.items():
+        chosen = sorted((r for r in records if any(fnmatch.fnmatchcase(r["task_folder"], g) for g in globs)),
+                        key=lambda r: r["episode_index"])
+        entries = [{"episode_index": r["episode_index"], "source": r["source"], "sha256": r["sha256"]}
+                   for r in chosen]
+        body = {"globs": globs, "episodes": entries}
+        splits[name] = {**body, "episode_indices": [e["episode_index"] for e in entries],
+                        "frames": sum(r["frames"] for r in chosen), "hash": _hash(body)}
+    assigned = {i for s in splits.values() for i in s["episode_indices"]}
+    unassigned = sorted(r["episode_index"] for r in records if r["episode_index"] not in assigned)
+    manifest = {name: splits[name]["hash"] for name in sorted(splits)}
+    return {"splits": splits, "unassigned_episode_indices": unassigned, "manifest_hash": _hash(manifest)}
+
+
+def _hash(obj) -> str:
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
