@@ -5,9 +5,13 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, field
 
-from lerobot.configs import PreTrainedConfig
+from typing import Any
+
+from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.utils.constants import OBS_STATE
 from lerobot.policies.fastwam.configuration_fastwam import FastWAMConfig, WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID
 
+from .cameras import is_camera_key
 from .presets import get_preset
 
 logger = logging.getLogger(__name__)
@@ -123,6 +127,26 @@ class DecowamConfig(FastWAMConfig):
             # Precomputed contexts replace the encoder; it is loaded only if asked for explicitly.
             self.load_text_encoder = False
         super().__post_init__()
+
+    def set_dataset_feature_metadata(self, dataset_features: dict[str, Any]) -> None:
+        """Declare the dataset's cameras (`observation.image` or `observation.images.*`) side by side.
+
+        Each camera is resized to `image_size[0] x image_size[1] / num_cameras` by the model.
+        """
+        cameras = sorted(
+            key for key, feature in dataset_features.items()
+            if is_camera_key(key) and feature.get("dtype") in ("video", "image")
+        )
+        if not cameras:
+            raise ValueError("DECOWAM needs at least one camera feature (`observation.image` or `observation.images.*`).")
+        height, width = self.image_size
+        inputs = {key: PolicyFeature(type=FeatureType.VISUAL, shape=(3, height, width // len(cameras))) for key in cameras}
+        if self.proprio_dim is not None:
+            if OBS_STATE not in dataset_features:
+                raise ValueError(f"proprio_dim={self.proprio_dim} needs `{OBS_STATE}` in the dataset.")
+            inputs[OBS_STATE] = PolicyFeature(type=FeatureType.STATE, shape=tuple(dataset_features[OBS_STATE]["shape"]))
+        self.input_features = inputs
+        self.validate_features()
 
     def validate_features(self) -> None:
         super().validate_features()

@@ -7,13 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from lerobot.policies.fastwam.modeling_fastwam import (
-    FastWAMPolicy,
-    _dtype_from_name,
-    _input_image_from_batch,
-    _stack_video_from_images,
-    batch_device,
-)
+from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy, _dtype_from_name, batch_device
 from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
 from lerobot.utils.constants import OBS_STATE
 from safetensors import safe_open
@@ -30,6 +24,7 @@ from .backbone.reference import (
     read_backbone_weights,
     resolve_backbone_dir,
 )
+from .cameras import camera_video, current_frame
 from .configuration_decowam import DecowamConfig
 from .language import PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
@@ -202,7 +197,7 @@ class DecowamPolicy(FastWAMPolicy):
     def _batch_to_training_sample(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         sample = dict(batch)
         if "video" not in sample:
-            sample["video"] = _stack_video_from_images(batch, self.config)
+            sample["video"] = camera_video(batch, self.config)
         batch_size = sample["video"].shape[0]
         sample["context"], sample["context_mask"] = self._text_context(batch, batch_size)
         if self.config.proprio_dim is not None and "proprio" not in sample:
@@ -214,7 +209,7 @@ class DecowamPolicy(FastWAMPolicy):
 
     def _deployment_inputs(self, batch: dict[str, Any]) -> tuple[Tensor, Tensor, Tensor, Tensor | None]:
         """Causal inputs (x0, instruction context, s0) from a live or training-style batch."""
-        image = _input_image_from_batch(batch, self.config)
+        image = current_frame(batch, self.config)
         context, mask = self._text_context(batch, image.shape[0])
         state = batch.get("proprio", batch.get(OBS_STATE)) if self.config.proprio_dim is not None else None
         if state is not None and state.ndim == 3:

@@ -1,0 +1,51 @@
+"""Pictures of replay results: action chunks against the recording, predicted against recorded frames."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_action_chunks(examples: dict[str, object], names: list[str], channels: list[int], path: str | Path) -> Path:
+    """One panel per channel: the recorded chunk and each model's prediction (normalized units)."""
+    fig, axes = plt.subplots(len(channels), 1, figsize=(7, 1.6 * len(channels)), sharex=True)
+    axes = np.atleast_1d(axes)
+    first = next(iter(examples.values()))
+    for ax, channel in zip(axes, channels, strict=True):
+        ax.plot(first.recorded_actions[:, channel], color="black", linewidth=2, label="recorded")
+        for label, example in examples.items():
+            ax.plot(example.predicted_actions[:, channel], label=label)
+        ax.set_ylabel(names[channel] if channel < len(names) else str(channel), rotation=0, ha="right")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=len(examples) + 1)
+    axes[-1].set_xlabel("step of the action chunk")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_frames(examples: dict[str, object], path: str | Path) -> Path:
+    """A grid: the recorded future frames on top, each model's predicted frames below."""
+    first = next(iter(examples.values()))
+    rows = [("recorded", first.recorded_frames)] + [(k, e.predicted_frames) for k, e in examples.items()]
+    steps = first.recorded_frames.shape[0]
+    fig, axes = plt.subplots(len(rows), steps, figsize=(1.2 * steps, 1.3 * len(rows)))
+    for r, (label, frames) in enumerate(rows):
+        for t in range(steps):
+            ax = axes[r, t]
+            ax.imshow(np.clip(frames[t].transpose(1, 2, 0), 0, 1))
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if t == 0:
+                ax.set_ylabel(label, fontsize=7)
+            if r == 0:
+                ax.set_title(f"+{t + 1}", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

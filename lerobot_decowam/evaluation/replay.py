@@ -1,0 +1,117 @@
+"""Open-loop replay: predict from the current frame, state and instruction; compare with the recording.
+
+The paper's protocol: a fixed set of samples from a fixed split, shared
+normalization and inputs for every model. Action metrics are in normalized
+units over the full 14-D interface (MSE, MAE, and the mean Euclidean error of
+each action vector); video metrics compare the predicted future frames with the
+recorded ones in [0, 1] pixels (F-MSE, PSNR).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.policies.factory import make_pre_post_processors
+from tqdm import tqdm
+
+from ..cameras import camera_video
+from ..modeling_decowam import DecowamPolicy
+
+
+@dataclass
+class ReplayResult:
+    samples: int
+    a_mse: float
+    a_mae: float
+    a_l2: float
+    # A-MSE of always predicting the dataset's mean action (zero in normalized units): the scale of A-MSE.
+    a_mse_mean_action: float
+    f_mse: float | None = None
+    psnr: float | None = None
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ReplayExample:
+    """One sample's prediction, for plots: normalized actions `[K, A]`, frames `[T, 3, H, W]`."""
+
+    predicted_actions: np.ndarray
+    recorded_actions: np.ndarray
+    predicted_frames: np.ndarray | None
+    recorded_frames: np.ndarray | None
+
+
+def replay_samples(dataset: LeRobotDataset, episodes: list[int], count: int) -> list[int]:
+    """`count` dataset indices spread evenly over `episodes` (deterministic)."""
+    indices = []
+    for episode in episodes:
+        start = int(dataset.meta.episodes["dataset_from_index"][episode])
+        end = int(dataset.meta.episodes["dataset_to_index"][episode])
+        indices.extend(range(start, end))
+    if not indices:
+        raise ValueError(f"Episodes {episodes} hold no frames.")
+    positions = np.linspace(0, len(indices) - 1, num=min(count, len(indices))).round().astype(int)
+    return [indices[p] for p in positions]
+
+
+def load_replay_dataset(root: str | Path, repo_id: str, config) -> LeRobotDataset:
+    """The dataset at `root`, loaded with the frames and actions the policy `config` is supervised on."""
+    meta = LeRobotDatasetMetadata(repo_id, root=root)
+    return LeRobotDataset(repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta), video_backend="pyav")
+
+
+@torch.no_grad()
+def replay(
+    checkpoint: str | Path,
+    dataset: LeRobotDataset,
+    indices: list[int],
+    batch_size: int = 4,
+    with_video: bool = True,
+) -> tuple[ReplayResult, ReplayExample]:
+    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices`, and the first sample's prediction."""
+    policy = DecowamPolicy.from_pretrained(checkpoint)
+    preprocessor, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    sq_err, abs_err, l2_err, sq_ref, weight = 0.0, 0.0, 0.0, 0.0, 0.0
+    frame_mse: list[float] = []
+    example = None
+    for start in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
+        items = [dataset[i] for i in indices[start : start + batch_size]]
+        batch = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
+        batch["task"] = [item["task"] for item in items]
+        batch = preprocessor(batch)
+        predicted = policy.predict_action_chunk(batch)
+        recorded = batch["action"].to(predicted.device)
+        valid = (~batch["action_is_pad"]).to(predicted.dtype) if "action_is_pad" in batch else torch.ones(recorded.shape[:2])
+        error = predicted - recorded
+        sq_err += float((error.pow(2).mean(dim=2) * valid).sum())
+        abs_err += float((error.abs().mean(dim=2) * valid).sum())
+        l2_err += float((error.norm(dim=2) * valid).sum())
+        sq_ref += float((recorded.pow(2).mean(dim=2) * valid).sum())
+        weight += float(valid.sum())
+        frames = recorded_frames = None
+        if with_video:
+            frames = policy.predict_video(batch)
+            recorded_frames = camera_video(batch, policy.config).permute(0, 2, 1, 3, 4)[:, 1:]
+            frame_mse.extend((frames - recorded_frames).pow(2).mean(dim=(2, 3, 4)).flatten().tolist())
+        if example is None:
+            example = ReplayExample(
+                predicted[0].cpu().numpy(), recorded[0].cpu().numpy(),
+                None if frames is None else frames[0].cpu().numpy(),
+                None if recorded_frames is None else recorded_frames[0].cpu().numpy(),
+            )
+    result = ReplayResult(
+        samples=len(indices), a_mse=sq_err / weight, a_mae=abs_err / weight, a_l2=l2_err / weight,
+        a_mse_mean_action=sq_ref / weight,
+    )
+    if frame_mse:
+        result.f_mse = float(np.mean(frame_mse))
+        result.psnr = float(np.mean([10.0 * math.log10(1.0 / max(m, 1e-12)) for m in frame_mse]))
+    return result, example

@@ -1,0 +1,1 @@
+"""Simulated data for DECOWAM: locally recorded demonstrations in LeRobot's simulators."""
