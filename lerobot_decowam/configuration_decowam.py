@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
-
 from typing import Any
 
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.policies.fastwam.configuration_fastwam import WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID, FastWAMConfig
 from lerobot.utils.constants import OBS_STATE
-from lerobot.policies.fastwam.configuration_fastwam import FastWAMConfig, WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID
 
 from .cameras import is_camera_key
 from .presets import get_preset
@@ -65,6 +64,8 @@ class DecowamConfig(FastWAMConfig):
     base_model_id: str | None = None
     vae_kind: str | None = None
     text_encoder_kind: str | None = None
+    # Hub ids or local copies of the paper preset's frozen parts.
+    vae_model_id: str = WAN22_DIFFUSERS_MODEL_ID
     tokenizer_model_id: str = WAN_T5_TOKENIZER_ID
     text_encoder_model_id: str = WAN22_DIFFUSERS_MODEL_ID
     # Precomputed per-task text contexts (a converted dataset's `meta/armdog/text_embeddings.safetensors`).
@@ -134,13 +135,18 @@ class DecowamConfig(FastWAMConfig):
         Each camera is resized to `image_size[0] x image_size[1] / num_cameras` by the model.
         """
         cameras = sorted(
-            key for key, feature in dataset_features.items()
+            key
+            for key, feature in dataset_features.items()
             if is_camera_key(key) and feature.get("dtype") in ("video", "image")
         )
         if not cameras:
-            raise ValueError("DECOWAM needs at least one camera feature (`observation.image` or `observation.images.*`).")
+            raise ValueError(
+                "DECOWAM needs at least one camera feature (`observation.image` or `observation.images.*`)."
+            )
         height, width = self.image_size
-        inputs = {key: PolicyFeature(type=FeatureType.VISUAL, shape=(3, height, width // len(cameras))) for key in cameras}
+        inputs = {
+            key: PolicyFeature(type=FeatureType.VISUAL, shape=(3, height, width // len(cameras))) for key in cameras
+        }
         if self.proprio_dim is not None:
             if OBS_STATE not in dataset_features:
                 raise ValueError(f"proprio_dim={self.proprio_dim} needs `{OBS_STATE}` in the dataset.")

@@ -138,5 +138,8 @@ def write_task_embeddings(dataset_root: str | Path, tasks: Sequence[str], preset
         tensors[f"mask.{index}"] = table.masks[task].to(torch.uint8).contiguous()
     save_file(tensors, str(out_dir / EMBEDDINGS_FILE))
     (out_dir / EMBEDDINGS_INFO).write_text(json.dumps(info, indent=2) + "\n")
-    return {**{k: v for k, v in info.items() if k != "tasks"}, "num_tasks": len(info["tasks"]),
-            "files": [str(DATASET_EMBEDDINGS_DIR / EMBEDDINGS_FILE), str(DATASET_EMBEDDINGS_DIR / EMBEDDINGS_INFO)]}
+    return {
+        **{k: v for k, v in info.items() if k != "tasks"},
+        "num_tasks": len(info["tasks"]),
+        "files": [str(DATASET_EMBEDDINGS_DIR / EMBEDDINGS_FILE), str(DATASET_EMBEDDINGS_DIR / EMBEDDINGS_INFO)],
+    }

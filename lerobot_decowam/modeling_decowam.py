@@ -77,7 +77,7 @@ class DecowamPolicy(FastWAMPolicy):
             mixtures={"video": video_expert, "action": action_expert},
             mot_checkpoint_mixed_attn=config.mot_checkpoint_mixed_attn,
         )
-        vae = build_vae(config.vae_kind, dtype, device)
+        vae = build_vae(config.vae_kind, config.vae_model_id, dtype, device)
         text_encoder = (
             build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, device)
             if config.load_text_encoder
@@ -176,7 +176,9 @@ class DecowamPolicy(FastWAMPolicy):
             )
         for key, tensor in stored.items():
             if tuple(tensor.shape) != tuple(expected[key].shape):
-                raise ValueError(f"Checkpoint tensor {key} has shape {tuple(tensor.shape)}, expected {tuple(expected[key].shape)}.")
+                raise ValueError(
+                    f"Checkpoint tensor {key} has shape {tuple(tensor.shape)}, expected {tuple(expected[key].shape)}."
+                )
         model.load_state_dict(stored, strict=False)
         return model.to(map_location) if map_location else model
 

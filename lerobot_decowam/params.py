@@ -22,7 +22,13 @@ WAN22_VAE_ARCHITECTURE = {
     "patch_size": 2,
     "scale_factor_spatial": 16,
 }
-TINY_VAE_ARCHITECTURE = {**WAN22_VAE_ARCHITECTURE, "base_dim": 16, "decoder_base_dim": None, "dim_mult": [1, 2, 2, 2], "num_res_blocks": 1}
+TINY_VAE_ARCHITECTURE = {
+    **WAN22_VAE_ARCHITECTURE,
+    "base_dim": 16,
+    "decoder_base_dim": None,
+    "dim_mult": [1, 2, 2, 2],
+    "num_res_blocks": 1,
+}
 
 
 def _count(module: torch.nn.Module) -> int:
@@ -47,7 +53,9 @@ def parameter_table(preset: str = "paper", **config_overrides) -> dict[str, floa
         video = WanVideoDiT(**config.video_dit_config)
         action = ActionDiT(**config.action_dit_config)
         mot = MoT(mixtures={"video": video, "action": action}, mot_checkpoint_mixed_attn=False)
-        proprio = 0 if config.proprio_dim is None else (config.proprio_dim + 1) * int(config.video_dit_config["text_dim"])
+        proprio = (
+            0 if config.proprio_dim is None else (config.proprio_dim + 1) * int(config.video_dit_config["text_dim"])
+        )
         vae_arch = WAN22_VAE_ARCHITECTURE if config.vae_kind == "wan2.2" else TINY_VAE_ARCHITECTURE
         vae = _count(AutoencoderKLWan(**vae_arch))
         paths = DecowamPaths(

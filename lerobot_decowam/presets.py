@@ -83,7 +83,9 @@ def _small(action_dim: int) -> Preset:
     preset = _tiny(action_dim)
     video = dict(preset.video_dit, hidden_dim=256, ffn_dim=512, num_heads=8, num_layers=6)
     action = dict(preset.action_dit, hidden_dim=128, ffn_dim=256, num_heads=8, num_layers=6)
-    return Preset(**{**preset.__dict__, "name": "small", "video_dit": video, "action_dit": action, "image_size": (96, 128)})
+    return Preset(
+        **{**preset.__dict__, "name": "small", "video_dit": video, "action_dit": action, "image_size": (96, 128)}
+    )
 
 
 _PRESETS = {"paper": _paper, "tiny": _tiny, "small": _small}

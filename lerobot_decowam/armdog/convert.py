@@ -58,13 +58,26 @@ class ConvertConfig:
     keep_parts: bool = False
 
     def episode_options(self, layout: dict | None) -> EpisodeOptions:
-        return EpisodeOptions(repo_id=self.repo_id, fps=self.fps, layout=layout, image_size=self.image_size,
-                              depth=self.depth, thresholds=self.thresholds, video=self.video)
+        return EpisodeOptions(
+            repo_id=self.repo_id,
+            fps=self.fps,
+            layout=layout,
+            image_size=self.image_size,
+            depth=self.depth,
+            thresholds=self.thresholds,
+            video=self.video,
+        )
 
     def fixed(self) -> dict:
         """Options that every part of one dataset must share."""
-        return {"repo_id": self.repo_id, "fps": self.fps, "image_size": list(self.image_size or []) or None,
-                "depth": self.depth, "thresholds": self.thresholds.to_dict(), "video": self.video.to_dict()}
+        return {
+            "repo_id": self.repo_id,
+            "fps": self.fps,
+            "image_size": list(self.image_size or []) or None,
+            "depth": self.depth,
+            "thresholds": self.thresholds.to_dict(),
+            "video": self.video.to_dict(),
+        }
 
     def to_dict(self) -> dict:
         d = asdict(self)
@@ -117,8 +130,9 @@ def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOp
     _quiet_encoders()
     part = Path(work) / "parts" / part_key(scan.source)
     try:
-        record = convert_episode(Path(raw_root) / scan.source, scan.source, part, options, scan.sha256,
-                                 scan.fingerprint)
+        record = convert_episode(
+            Path(raw_root) / scan.source, scan.source, part, options, scan.sha256, scan.fingerprint
+        )
         return "ok", record
     except Rejected as rej:
         return "rejected", quarantine_record(scan.source, rej.reason, rej.detail, scan.sha256)
@@ -127,8 +141,9 @@ def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOp
         return "rejected", quarantine_record(scan.source, "unreadable", detail, scan.sha256)
 
 
-def quarantine_record(source: str, reason: str, detail: str, sha256: str | None, duplicate_of: str | None = None
-                      ) -> dict:
+def quarantine_record(
+    source: str, reason: str, detail: str, sha256: str | None, duplicate_of: str | None = None
+) -> dict:
     record = {"source": source, "reason": reason, "detail": detail, "sha256": sha256}
     if duplicate_of is not None:
         record["duplicate_of"] = duplicate_of
@@ -138,9 +153,13 @@ def quarantine_record(source: str, reason: str, detail: str, sha256: str | None,
 def _prepare_workdir(config: ConvertConfig) -> Path:
     out = config.output_root
     work = out / WORK_DIR
-    entries = [p for p in out.iterdir() if not (config.shard is not None and p.name == WORK_DIR)] if out.exists() else []
+    entries = (
+        [p for p in out.iterdir() if not (config.shard is not None and p.name == WORK_DIR)] if out.exists() else []
+    )
     if entries and not config.resume:
-        raise ConversionError(f"--output-root {out} is not empty; pass --resume to continue a run or choose a new folder.")
+        raise ConversionError(
+            f"--output-root {out} is not empty; pass --resume to continue a run or choose a new folder."
+        )
     if config.resume and (out / "meta" / "armdog" / "conversion.json").exists() and not work.exists():
         raise ConversionError(f"--output-root {out} holds a finished conversion; there is nothing to resume.")
     work.mkdir(parents=True, exist_ok=True)
@@ -159,8 +178,7 @@ def _pool(workers: int) -> cf.Executor | None:
     if workers <= 1:
         return None
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method),
-                                  initializer=_quiet_encoders)
+    pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context(method), initializer=_quiet_encoders)
     for fut in [pool.submit(_noop) for _ in range(workers)]:
         fut.result()
     return pool
@@ -181,8 +199,9 @@ def scan_sources(config: ConvertConfig, pool: cf.Executor | None) -> tuple[list[
     """Sources of this run (shard applied) and their scan results in source order."""
     if not config.raw_root.is_dir():
         raise ConversionError(f"--raw-root {config.raw_root} is not a directory.")
-    files = [p for p in find_raw_files(config.raw_root) if in_shard(p.relative_to(config.raw_root).as_posix(),
-                                                                        config.shard)]
+    files = [
+        p for p in find_raw_files(config.raw_root) if in_shard(p.relative_to(config.raw_root).as_posix(), config.shard)
+    ]
     sources = [p.relative_to(config.raw_root).as_posix() for p in files]
     jobs = [(str(config.raw_root), str(p), config.depth) for p in files]
     results = list(tqdm(_map(pool, _scan_task, jobs), total=len(jobs), desc="scan", unit="file", leave=False))
@@ -212,11 +231,13 @@ def convert(config: ConvertConfig) -> Summary:
         run_path = work / "run.json"
         previous = json.loads(run_path.read_text()) if run_path.exists() else None
         if previous is not None and previous["fixed"] != config.fixed():
-            raise ConversionError(f"the options differ from the interrupted run's ({previous['fixed']}); "
-                                  f"resume with the same options.")
+            raise ConversionError(
+                f"the options differ from the interrupted run's ({previous['fixed']}); resume with the same options."
+            )
         layout = previous["layout"] if previous else majority_layout(scans)
-        _write_json(run_path, {"fixed": config.fixed(), "layout": layout, "shard": config.shard,
-                               "version": __version__})
+        _write_json(
+            run_path, {"fixed": config.fixed(), "layout": layout, "shard": config.shard, "version": __version__}
+        )
         _write_json(work / "inputs" / f"{_shard_name(config.shard)}.json", sources)
 
         todo = []

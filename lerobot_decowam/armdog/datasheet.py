@@ -14,8 +14,9 @@ def _rates(records: list[dict]) -> dict[str, float]:
     return {name: sorted(v)[len(v) // 2] for name, v in sorted(rates.items())}
 
 
-def render_dataset_card(records: list[dict], quarantine: list[dict], conversion: dict, splits: dict | None,
-                        license_id: str) -> str:
+def render_dataset_card(
+    records: list[dict], quarantine: list[dict], conversion: dict, splits: dict | None, license_id: str
+) -> str:
     """Markdown text of the card; every number comes from `records`, `quarantine` and `conversion`."""
     args = conversion["arguments"]
     fps = args["fps"]
@@ -50,8 +51,7 @@ def render_dataset_card(records: list[dict], quarantine: list[dict], conversion:
         f"- Episodes: {len(records)}; frames: {frames}; minutes: {frames / fps / 60:.2f} at {fps} fps.",
         f"- Tasks (instructions): {len(tasks)}; task folders: {len(folders)}.",
         f"- Cameras: {cameras}. Optional streams: {optional or 'none'}.",
-        "- `observation.state` / `action`: 14-D (arm 0-5, gripper 6, base vx, vy, wz 7-9, padding 10-13, "
-        "always zero).",
+        "- `observation.state` / `action`: 14-D (arm 0-5, gripper 6, base vx, vy, wz 7-9, padding 10-13, always zero).",
         "",
         "| task folder | episodes |",
         "|---|---|",
@@ -68,8 +68,9 @@ def render_dataset_card(records: list[dict], quarantine: list[dict], conversion:
         "normalised), commands and camera frames held from the latest sample at or before each grid time.",
         f"- Samples dropped (repeated, frozen, non-finite): {dropped}; frames produced by gap repair: {repaired}.",
         f"- Largest camera staleness: {staleness * 1000:.1f} ms.",
-        f"- Quarantined files: {len(quarantine)}" + (" (" + ", ".join(f"{k}: {v}" for k, v in sorted(reasons.items()))
-                                                  + ")" if reasons else "") + ".",
+        f"- Quarantined files: {len(quarantine)}"
+        + (" (" + ", ".join(f"{k}: {v}" for k, v in sorted(reasons.items())) + ")" if reasons else "")
+        + ".",
         "- Per-episode integrity records: `meta/armdog/integrity.jsonl`; rejected files with reasons: "
         "`meta/armdog/quarantine.jsonl`; run arguments and converter version: `meta/armdog/conversion.json`.",
         "",
@@ -77,17 +78,25 @@ def render_dataset_card(records: list[dict], quarantine: list[dict], conversion:
         "Training and evaluating world-action models and policies for whole-body mobile manipulation, e.g. "
         "`lerobot-train --dataset.repo_id=<id> --dataset.root=<dir> --dataset.episodes='[...]'` with the "
         "episode indices of a split from `meta/armdog/splits.json`."
-        + (f" Precomputed instruction embeddings: {emb.get('encoder', '?')}, dimension {emb.get('dim', '?')}."
-           if isinstance(emb, dict) else ""),
+        + (
+            f" Precomputed instruction embeddings: {emb.get('encoder', '?')}, dimension {emb.get('dim', '?')}."
+            if isinstance(emb, dict)
+            else ""
+        ),
         "The padding channels 10-13 are constant zero; their normalisation statistics have zero spread.",
         "",
         "## Distribution",
         f"LeRobotDataset v3 written with LeRobot's writer. License: `{license_id}`.",
     ]
     if splits:
-        lines += ["", "| split | episodes | frames |", "|---|---|---|",
-                  *[f"| {n} | {len(s['episode_indices'])} | {s['frames']} |" for n, s in splits["splits"].items()],
-                  "", f"Split manifest hash: `{splits['manifest_hash']}`."]
+        lines += [
+            "",
+            "| split | episodes | frames |",
+            "|---|---|---|",
+            *[f"| {n} | {len(s['episode_indices'])} | {s['frames']} |" for n, s in splits["splits"].items()],
+            "",
+            f"Split manifest hash: `{splits['manifest_hash']}`.",
+        ]
     lines += [
         "",
         "## Maintenance",
@@ -98,8 +107,9 @@ def render_dataset_card(records: list[dict], quarantine: list[dict], conversion:
     return "\n".join(lines)
 
 
-def write_dataset_card(root: Path, records: list[dict], quarantine: list[dict], conversion: dict,
-                       splits: dict | None, license_id: str) -> Path:
+def write_dataset_card(
+    root: Path, records: list[dict], quarantine: list[dict], conversion: dict, splits: dict | None, license_id: str
+) -> Path:
     path = root / "README.md"
     path.write_text(render_dataset_card(records, quarantine, conversion, splits, license_id))
     return path

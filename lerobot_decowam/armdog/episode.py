@@ -60,8 +60,11 @@ def _check_layout(episode: RawEpisode, options: EpisodeOptions) -> dict:
             raise Rejected("missing_stream", f"stream {name!r} of the dataset layout is missing.")
     if layout["robot_type"] != target["robot_type"]:
         raise Rejected("schema", f"robot_type is {layout['robot_type']!r}; the dataset's is {target['robot_type']!r}.")
-    raise Rejected("schema", f"streams {layout} differ from the dataset layout {target}; convert such episodes "
-                   f"into a separate dataset or pass --image-size to unify camera sizes.")
+    raise Rejected(
+        "schema",
+        f"streams {layout} differ from the dataset layout {target}; convert such episodes "
+        f"into a separate dataset or pass --image-size to unify camera sizes.",
+    )
 
 
 def _clean_all(episode: RawEpisode, layout: dict, thresholds: Thresholds) -> dict[str, CleanStream]:
@@ -77,8 +80,9 @@ def _clean_all(episode: RawEpisode, layout: dict, thresholds: Thresholds) -> dic
     return cleaned
 
 
-def _aligned(episode: RawEpisode, cleaned: dict[str, CleanStream], grid: np.ndarray, stream: str,
-             dataset: str) -> np.ndarray:
+def _aligned(
+    episode: RawEpisode, cleaned: dict[str, CleanStream], grid: np.ndarray, stream: str, dataset: str
+) -> np.ndarray:
     c = cleaned[stream]
     x = episode.numeric[stream].data[dataset][c.keep]
     if stream == "command":
@@ -106,8 +110,11 @@ def align_episode(episode: RawEpisode, options: EpisodeOptions) -> tuple[np.ndar
     grid = make_grid(start, end, options.fps)
     duration = len(grid) / options.fps
     if duration < th.min_seconds:
-        raise Rejected("too_short", f"the streams overlap for {max(end - start, 0):.3f} s, {len(grid)} frames at "
-                       f"{options.fps} fps; at least {th.min_seconds:.3f} s are needed.")
+        raise Rejected(
+            "too_short",
+            f"the streams overlap for {max(end - start, 0):.3f} s, {len(grid)} frames at "
+            f"{options.fps} fps; at least {th.min_seconds:.3f} s are needed.",
+        )
 
     arrays: dict[str, np.ndarray] = {}
     k = len(grid)
@@ -138,8 +145,11 @@ def align_episode(episode: RawEpisode, options: EpisodeOptions) -> tuple[np.ndar
                 cam = name.split("/", 1)[1]
                 if error > th.max_staleness_s + 1e-9:
                     worst = float(grid[np.argmax(grid - c.t[held])])
-                    raise Rejected("dropout", f"camera /{name} shows a frame {error:.3f} s old at {worst:.3f} s; "
-                                   f"the oldest allowed is {th.max_staleness_s:.3f} s.")
+                    raise Rejected(
+                        "dropout",
+                        f"camera /{name} shows a frame {error:.3f} s old at {worst:.3f} s; "
+                        f"the oldest allowed is {th.max_staleness_s:.3f} s.",
+                    )
                 frame_idx[cam] = c.keep[held]
                 staleness[cam] = error
         else:
@@ -158,8 +168,13 @@ def align_episode(episode: RawEpisode, options: EpisodeOptions) -> tuple[np.ndar
     for cam in layout["cameras"]:
         first = min(first, float(episode.cameras[cam].t[0]))
         last = max(last, float(episode.cameras[cam].t[-1]))
-    timing = {"grid_start_s": float(grid[0]), "grid_end_s": float(grid[-1]), "trimmed_start_s": float(start - first),
-              "trimmed_end_s": float(last - end), "max_camera_staleness_s": staleness}
+    timing = {
+        "grid_start_s": float(grid[0]),
+        "grid_end_s": float(grid[-1]),
+        "trimmed_start_s": float(start - first),
+        "trimmed_end_s": float(last - end),
+        "max_camera_staleness_s": staleness,
+    }
     return grid, arrays, frame_idx, {"streams": stats, **timing}
 
 
@@ -183,8 +198,11 @@ def convert_episode(
         layout = options.layout or episode.layout(options.depth)
         features = build_features(layout, options.image_size)
         readers = {cam: FrameReader(episode.cameras[cam], options.image_size) for cam in layout["cameras"]}
-        depth_readers = {cam: FrameReader(episode.cameras[cam], options.image_size, depth=True)
-                         for cam, spec in layout["cameras"].items() if "depth" in spec}
+        depth_readers = {
+            cam: FrameReader(episode.cameras[cam], options.image_size, depth=True)
+            for cam, spec in layout["cameras"].items()
+            if "depth" in spec
+        }
         if part_root.exists():
             shutil.rmtree(part_root)
         dataset = create_part(part_root, options.repo_id, options.fps, features, layout["robot_type"], options.video)
@@ -222,8 +240,13 @@ def convert_episode(
         "duration_s": len(grid) / options.fps,
         "attributes": {k: v for k, v in episode.attrs.items() if k in ("robot_type", "sim", "success", "episode_id")},
         "cameras": {
-            cam: {"encoding": c.encoding, "color_order": c.color_order, "native_shape": list(c.shape),
-                  "intrinsics": c.intrinsics, "extrinsics": c.extrinsics}
+            cam: {
+                "encoding": c.encoding,
+                "color_order": c.color_order,
+                "native_shape": list(c.shape),
+                "intrinsics": c.intrinsics,
+                "extrinsics": c.extrinsics,
+            }
             for cam, c in episode.cameras.items()
         },
         **stats,

@@ -84,8 +84,10 @@ def clean_stream(
     d = np.diff(t)
     if (d < 0).any():
         i = int(np.flatnonzero(d < 0)[0])
-        raise Rejected("non_monotonic", f"timestamps of /{name} go backwards at sample {i + 1}: "
-                       f"{t[i + 1]:.6f} s after {t[i]:.6f} s.")
+        raise Rejected(
+            "non_monotonic",
+            f"timestamps of /{name} go backwards at sample {i + 1}: {t[i + 1]:.6f} s after {t[i]:.6f} s.",
+        )
     n = len(t)
     same_t = np.concatenate([[False], d == 0])
     frozen = np.zeros(n, dtype=bool) if repeated is None else (np.asarray(repeated, dtype=bool) & ~same_t)
@@ -110,9 +112,11 @@ def clean_stream(
         limit = thresholds.max_nonfinite_s if kind == "non_finite" else thresholds.max_gap_s
         if gap.length > limit:
             what = {"non_finite": "a non-finite burst", "frozen": "a frozen run", "gap": "a gap"}[kind]
-            raise Rejected("non_finite" if kind == "non_finite" else "dropout",
-                           f"stream /{name} has {what} of {gap.length:.3f} s from {gap.start:.3f} s to "
-                           f"{gap.end:.3f} s; the longest repaired is {limit:.3f} s.")
+            raise Rejected(
+                "non_finite" if kind == "non_finite" else "dropout",
+                f"stream /{name} has {what} of {gap.length:.3f} s from {gap.start:.3f} s to "
+                f"{gap.end:.3f} s; the longest repaired is {limit:.3f} s.",
+            )
         stream.gaps.append(gap)
     return stream
 

@@ -84,7 +84,9 @@ def repeated_frames(cam: CameraStream) -> np.ndarray:
         try:
             block = cam.rgb[start : start + BLOCK]
         except Exception as exc:
-            raise Rejected("unreadable", f"frames from {start} of /camera/{cam.name}/rgb cannot be read ({exc}).") from exc
+            raise Rejected(
+                "unreadable", f"frames from {start} of /camera/{cam.name}/rgb cannot be read ({exc})."
+            ) from exc
         for j, frame in enumerate(block):
             frame = np.asarray(frame)
             if prev is not None and frame.shape == prev.shape and np.array_equal(frame, prev):

@@ -30,10 +30,16 @@ def _load_work(work: Path) -> tuple[list[str], list[tuple[dict, Path]], list[dic
     sources: list[str] = []
     for f in sorted((work / "inputs").glob("*.json")):
         sources.extend(json.loads(f.read_text()))
-    parts = [(json.loads(p.read_text()), p.parent) for p in sorted((work / "parts").glob(f"*/{RECORD_NAME}"))] \
-        if (work / "parts").exists() else []
-    quarantine = [json.loads(p.read_text()) for p in sorted((work / "quarantine").glob("*.json"))] \
-        if (work / "quarantine").exists() else []
+    parts = (
+        [(json.loads(p.read_text()), p.parent) for p in sorted((work / "parts").glob(f"*/{RECORD_NAME}"))]
+        if (work / "parts").exists()
+        else []
+    )
+    quarantine = (
+        [json.loads(p.read_text()) for p in sorted((work / "quarantine").glob("*.json"))]
+        if (work / "quarantine").exists()
+        else []
+    )
     return sources, parts, quarantine, run
 
 
@@ -63,10 +69,15 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
     kept, seen = [], {}
     for record, root in parts:
         if record["fingerprint"] in seen:
-            quarantine.append(quarantine_record(
-                record["source"], "duplicate",
-                f"same recording as {seen[record['fingerprint']]} (identical stream timestamps and values).",
-                record["sha256"], seen[record["fingerprint"]]))
+            quarantine.append(
+                quarantine_record(
+                    record["source"],
+                    "duplicate",
+                    f"same recording as {seen[record['fingerprint']]} (identical stream timestamps and values).",
+                    record["sha256"],
+                    seen[record["fingerprint"]],
+                )
+            )
         else:
             seen[record["fingerprint"]] = record["source"]
             kept.append((record, root))
@@ -83,8 +94,12 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         tmp = out / WORK_DIR / "merged"
         if tmp.exists():
             shutil.rmtree(tmp)
-        aggregate_datasets(repo_ids=[config.repo_id] * len(kept), aggr_repo_id=config.repo_id,
-                           roots=[root for _, root in kept], aggr_root=tmp)
+        aggregate_datasets(
+            repo_ids=[config.repo_id] * len(kept),
+            aggr_repo_id=config.repo_id,
+            roots=[root for _, root in kept],
+            aggr_root=tmp,
+        )
         for name in ("data", "videos", "meta"):
             if (out / name).exists():
                 shutil.rmtree(out / name)
@@ -111,12 +126,21 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
     frames = sum(r["frames"] for r in records)
     summary = Summary(len(inputs), len(records), len(quarantine), frames, time.perf_counter() - started, merged=True)
     conversion = {
-        "converter": "lerobot_decowam.armdog", "converter_version": __version__,
-        "raw_schema_version": 1, "arguments": config.to_dict(), "layout": runs[0]["layout"],
-        "counts": {"inputs": len(inputs), "converted": len(records), "quarantined": len(quarantine),
-                   "frames": frames, "tasks": len(tasks),
-                   "quarantine_by_reason": dict(sorted(Counter(q["reason"] for q in quarantine).items()))},
-        "text_embeddings": embeddings, "splits_manifest_hash": splits["manifest_hash"] if splits else None,
+        "converter": "lerobot_decowam.armdog",
+        "converter_version": __version__,
+        "raw_schema_version": 1,
+        "arguments": config.to_dict(),
+        "layout": runs[0]["layout"],
+        "counts": {
+            "inputs": len(inputs),
+            "converted": len(records),
+            "quarantined": len(quarantine),
+            "frames": frames,
+            "tasks": len(tasks),
+            "quarantine_by_reason": dict(sorted(Counter(q["reason"] for q in quarantine).items())),
+        },
+        "text_embeddings": embeddings,
+        "splits_manifest_hash": splits["manifest_hash"] if splits else None,
         "seconds": round(summary.seconds, 3),
     }
     _write_json(meta / "conversion.json", conversion)
@@ -138,8 +162,9 @@ def _check_accounting(inputs: set[str], records: list[dict], quarantine: list[di
     missing = inputs - set(converted) - set(rejected)
     repeated = [s for s, n in Counter(converted + rejected).items() if n > 1]
     if both or missing or repeated:
-        raise RuntimeError(f"accounting failed: missing {sorted(missing)}, in both logs {sorted(both)}, "
-                           f"repeated {sorted(repeated)}.")
+        raise RuntimeError(
+            f"accounting failed: missing {sorted(missing)}, in both logs {sorted(both)}, repeated {sorted(repeated)}."
+        )
 
 
 def _write_jsonl(path: Path, rows: list[dict]) -> None:

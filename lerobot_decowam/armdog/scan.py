@@ -87,5 +87,8 @@ def majority_layout(results: list[ScanResult]) -> dict | None:
 
 
 def sorted_layout(layout: dict) -> dict:
-    return {"robot_type": layout["robot_type"], "cameras": dict(sorted(layout["cameras"].items())),
-            "optional": sorted(layout["optional"])}
+    return {
+        "robot_type": layout["robot_type"],
+        "cameras": dict(sorted(layout["cameras"].items())),
+        "optional": sorted(layout["optional"]),
+    }

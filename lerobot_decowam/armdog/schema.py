@@ -42,8 +42,7 @@ CAMERA_DATASETS = {"t", "rgb", "depth", "intrinsics", "extrinsics"}
 ROOT_ATTRS = {"schema", "schema_version", "instruction", "robot_type", "episode_id", "sim", "success"}
 
 # Quarantine reason codes (stable, documented in docs/armdog_conversion.md).
-REASONS = ("unreadable", "schema", "missing_stream", "non_monotonic", "dropout", "duplicate", "too_short",
-           "non_finite")
+REASONS = ("unreadable", "schema", "missing_stream", "non_monotonic", "dropout", "duplicate", "too_short", "non_finite")
 
 
 class Rejected(Exception):
@@ -99,10 +98,14 @@ class RawEpisode:
 
     def layout(self, with_depth: bool) -> dict:
         """What the output features depend on: robot type, cameras and shapes, optional streams."""
-        cams = {n: list(c.shape) + (["depth"] if with_depth and c.depth is not None else [])
-                for n, c in sorted(self.cameras.items())}
-        optional = sorted([g for g in ("legs", "imu") if g in self.numeric]
-                          + (["base.pose"] if "pose" in self.numeric["base"].data else []))
+        cams = {
+            n: list(c.shape) + (["depth"] if with_depth and c.depth is not None else [])
+            for n, c in sorted(self.cameras.items())
+        }
+        optional = sorted(
+            [g for g in ("legs", "imu") if g in self.numeric]
+            + (["base.pose"] if "pose" in self.numeric["base"].data else [])
+        )
         return {"robot_type": self.robot_type, "cameras": cams, "optional": optional}
 
 
@@ -215,8 +218,11 @@ def _read_camera(f: h5py.File, name: str) -> CameraStream:
         shape = (int(rgb.shape[1]), int(rgb.shape[2]))
     else:
         if h5py.check_vlen_dtype(rgb.dtype) != np.dtype(np.uint8) or rgb.ndim != 1:
-            raise Rejected("schema", f"dataset /{path}/rgb with encoding 'jpeg' has dtype {rgb.dtype} and shape "
-                           f"{rgb.shape}; expected (N,) variable-length uint8.")
+            raise Rejected(
+                "schema",
+                f"dataset /{path}/rgb with encoding 'jpeg' has dtype {rgb.dtype} and shape "
+                f"{rgb.shape}; expected (N,) variable-length uint8.",
+            )
         if rgb.shape[0] != len(t):
             raise Rejected("schema", f"dataset /{path}/rgb has {rgb.shape[0]} samples but its t has {len(t)}.")
         from .frames import decode_jpeg
@@ -227,8 +233,9 @@ def _read_camera(f: h5py.File, name: str) -> CameraStream:
         depth = group["depth"]
         _check_dataset(depth, f"{path}/depth", np.dtype(np.uint16), tuple(depth.shape[1:]), len(t))
         if tuple(depth.shape[1:]) != shape:
-            raise Rejected("schema", f"dataset /{path}/depth has frames {tuple(depth.shape[1:])}; expected {shape} "
-                           f"like its rgb.")
+            raise Rejected(
+                "schema", f"dataset /{path}/depth has frames {tuple(depth.shape[1:])}; expected {shape} like its rgb."
+            )
     extras = {}
     for key, shp in (("intrinsics", (3, 3)), ("extrinsics", (4, 4))):
         if key in group:
@@ -257,8 +264,12 @@ def read_episode(path: Path) -> RawEpisode:
         if "camera" not in f or not isinstance(f["camera"], h5py.Group) or len(f["camera"]) == 0:
             raise Rejected("missing_stream", "no camera group under /camera; at least one camera rgb is required.")
         episode = RawEpisode(
-            path=path, file=f, instruction=attrs["instruction"].strip(),
-            episode_id=attrs.get("episode_id", path.stem), robot_type=attrs.get("robot_type", "armdog"), attrs=attrs,
+            path=path,
+            file=f,
+            instruction=attrs["instruction"].strip(),
+            episode_id=attrs.get("episode_id", path.stem),
+            robot_type=attrs.get("robot_type", "armdog"),
+            attrs=attrs,
         )
         for name in NUMERIC_GROUPS:
             if name in f:

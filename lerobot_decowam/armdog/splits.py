@@ -24,8 +24,12 @@ def load_split_spec(path: Path) -> dict[str, list[str]]:
     if not isinstance(spec, dict) or not spec:
         raise ValueError(f"--splits {path} must be a non-empty mapping of split name to a list of globs.")
     for name, globs in spec.items():
-        if not isinstance(name, str) or not isinstance(globs, list) or not globs \
-                or not all(isinstance(g, str) for g in globs):
+        if (
+            not isinstance(name, str)
+            or not isinstance(globs, list)
+            or not globs
+            or not all(isinstance(g, str) for g in globs)
+        ):
             raise ValueError(f"split {name!r} in {path} must map to a non-empty list of glob strings, got {globs!r}.")
     return {name: list(globs) for name, globs in spec.items()}
 
@@ -34,13 +38,18 @@ def compute_splits(records: list[dict], spec: dict[str, list[str]]) -> dict:
     """Build the `splits.json` content from integrity records (with `episode_index` assigned)."""
     splits = {}
     for name, globs in spec.items():
-        chosen = sorted((r for r in records if any(fnmatch.fnmatchcase(r["task_folder"], g) for g in globs)),
-                        key=lambda r: r["episode_index"])
-        entries = [{"episode_index": r["episode_index"], "source": r["source"], "sha256": r["sha256"]}
-                   for r in chosen]
+        chosen = sorted(
+            (r for r in records if any(fnmatch.fnmatchcase(r["task_folder"], g) for g in globs)),
+            key=lambda r: r["episode_index"],
+        )
+        entries = [{"episode_index": r["episode_index"], "source": r["source"], "sha256": r["sha256"]} for r in chosen]
         body = {"globs": globs, "episodes": entries}
-        splits[name] = {**body, "episode_indices": [e["episode_index"] for e in entries],
-                        "frames": sum(r["frames"] for r in chosen), "hash": _hash(body)}
+        splits[name] = {
+            **body,
+            "episode_indices": [e["episode_index"] for e in entries],
+            "frames": sum(r["frames"] for r in chosen),
+            "hash": _hash(body),
+        }
     assigned = {i for s in splits.values() for i in s["episode_indices"]}
     unassigned = sorted(r["episode_index"] for r in records if r["episode_index"] not in assigned)
     manifest = {name: splits[name]["hash"] for name in sorted(splits)}

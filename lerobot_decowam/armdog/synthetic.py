@@ -374,8 +374,11 @@ def write_synthetic_episode(
             if g is None:
                 continue
             t, src = clock(name, "camera")
-            t_src = _timestamps(rates["camera"], seconds - offsets.get(name, offsets.get("camera", 0.0)),
-                                offsets.get(name, offsets.get("camera", 0.0)))
+            t_src = _timestamps(
+                rates["camera"],
+                seconds - offsets.get(name, offsets.get("camera", 0.0)),
+                offsets.get(name, offsets.get("camera", 0.0)),
+            )
             put(g, "t", t, np.float64, name, t)
             frames = (render_frame(int(i), float(t_src[i]), sig, camera_shape, c) for i in src)
             if f"{name}/rgb" not in omit:
@@ -384,13 +387,18 @@ def write_synthetic_episode(
 
                     ds = g.create_dataset("rgb", shape=(len(src),), dtype=h5py.vlen_dtype(np.uint8))
                     for i, fr in enumerate(frames):  # one frame at a time: long episodes stay small in memory
-                        ds[i] = np.frombuffer(cv2.imencode(".jpg", fr if bgr else fr[..., ::-1])[1].tobytes(),
-                                              dtype=np.uint8)
+                        ds[i] = np.frombuffer(
+                            cv2.imencode(".jpg", fr if bgr else fr[..., ::-1])[1].tobytes(), dtype=np.uint8
+                        )
                     ds.attrs["encoding"] = "jpeg"
                 else:
                     dtype = dtype_overrides.get(f"{name}/rgb", np.uint8)
-                    ds = g.create_dataset("rgb", shape=(len(src), *camera_shape, 3), dtype=dtype,
-                                          chunks=(1, *camera_shape, 3) if len(src) else None)
+                    ds = g.create_dataset(
+                        "rgb",
+                        shape=(len(src), *camera_shape, 3),
+                        dtype=dtype,
+                        chunks=(1, *camera_shape, 3) if len(src) else None,
+                    )
                     for i, fr in enumerate(frames):
                         ds[i] = fr[..., ::-1] if bgr else fr
                     ds.attrs["encoding"] = "raw"
@@ -398,23 +406,33 @@ def write_synthetic_episode(
             if depth:
                 d = np.stack([(500 + 10 * int(i) + np.zeros(camera_shape)) for i in src]).astype(np.uint16)
                 g.create_dataset("depth", data=d)
-            g.create_dataset("intrinsics", data=np.array([[40.0, 0, camera_shape[1] / 2],
-                                                          [0, 40.0, camera_shape[0] / 2], [0, 0, 1]]))
+            g.create_dataset(
+                "intrinsics", data=np.array([[40.0, 0, camera_shape[1] / 2], [0, 40.0, camera_shape[0] / 2], [0, 0, 1]])
+            )
             g.create_dataset("extrinsics", data=np.eye(4))
 
         streams: list[tuple[str, dict[str, callable]]] = [
             ("arm", {"qpos": sig.arm_qpos, "qvel": sig.arm_qvel, "effort": sig.arm_effort}),
             ("gripper", {"position": sig.gripper}),
             ("base", {"velocity": sig.base_velocity, **({"pose": sig.base_pose} if base_pose else {})}),
-            ("command", {"arm": sig.command_arm, "gripper": sig.command_gripper,
-                         "base_velocity": sig.command_base_velocity}),
+            (
+                "command",
+                {"arm": sig.command_arm, "gripper": sig.command_gripper, "base_velocity": sig.command_base_velocity},
+            ),
         ]
         if legs:
             streams.append(("legs", {"qpos": sig.legs_qpos, "qvel": sig.legs_qvel, "effort": sig.legs_effort}))
         if imu:
-            streams.append(("imu", {"orientation": sig.imu_orientation,
-                                    "angular_velocity": sig.imu_angular_velocity,
-                                    "linear_acceleration": sig.imu_linear_acceleration}))
+            streams.append(
+                (
+                    "imu",
+                    {
+                        "orientation": sig.imu_orientation,
+                        "angular_velocity": sig.imu_angular_velocity,
+                        "linear_acceleration": sig.imu_linear_acceleration,
+                    },
+                )
+            )
         for name, fns in streams:
             g = group(name)
             if g is None:
@@ -455,8 +473,9 @@ def write_synthetic_corpus(
     for folder, (instruction, n) in sorted(tasks.items()):
         for i in range(n):
             p = Path(raw_root) / folder / f"episode_{i:04d}.hdf5"
-            write_synthetic_episode(p, seconds=seconds, seed=seed * 100003 + k, instruction=instruction,
-                                    **episode_kwargs)
+            write_synthetic_episode(
+                p, seconds=seconds, seed=seed * 100003 + k, instruction=instruction, **episode_kwargs
+            )
             paths.append(p)
             k += 1
     return paths

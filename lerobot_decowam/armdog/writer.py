@@ -8,9 +8,9 @@ from pathlib import Path
 from lerobot.configs.video import DepthEncoderConfig, RGBEncoderConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-STATE_NAMES = [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"] + [
-    f"pad_{i}" for i in range(4)
-]
+STATE_NAMES = (
+    [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"] + [f"pad_{i}" for i in range(4)]
+)
 DIM = len(STATE_NAMES)  # the 14-D model interface
 
 # Optional or auxiliary streams carried as extra features: key -> (stream, dataset, names).
@@ -61,7 +61,7 @@ def extra_keys(layout: dict) -> list[str]:
     """Extra feature keys present for a layout (see `RawEpisode.layout`)."""
     optional = set(layout["optional"])
     keys = []
-    for key, (stream, dataset, _) in EXTRA_FEATURES.items():
+    for key, (stream, _dataset, _) in EXTRA_FEATURES.items():
         if stream == "arm" or stream in optional or (stream == "base" and "base.pose" in optional):
             keys.append(key)
     return keys
@@ -79,19 +79,24 @@ def build_features(layout: dict, image_size: tuple[int, int] | None) -> dict:
     for cam, spec in layout["cameras"].items():
         h, w = image_size or (spec[0], spec[1])
         features[image_key(cam)] = {
-            "dtype": "video", "shape": (h, w, 3), "names": ["height", "width", "channels"],
+            "dtype": "video",
+            "shape": (h, w, 3),
+            "names": ["height", "width", "channels"],
             "info": {"is_depth_map": False},
         }
         if "depth" in spec:
             features[depth_key(cam)] = {
-                "dtype": "video", "shape": (h, w, 1), "names": ["height", "width", "channels"],
+                "dtype": "video",
+                "shape": (h, w, 1),
+                "names": ["height", "width", "channels"],
                 "info": {"is_depth_map": True},
             }
     return features
 
 
-def create_part(root: Path, repo_id: str, fps: int, features: dict, robot_type: str,
-                video: VideoOptions) -> LeRobotDataset:
+def create_part(
+    root: Path, repo_id: str, fps: int, features: dict, robot_type: str, video: VideoOptions
+) -> LeRobotDataset:
     """An empty single-episode LeRobotDataset at `root` (which must not exist yet)."""
     return LeRobotDataset.create(
         repo_id=repo_id,

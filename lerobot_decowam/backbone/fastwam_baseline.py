@@ -30,7 +30,7 @@ class OfflineFastWAMPolicy(FastWAMPolicy):
             video_expert=video,
             action_expert=action,
             mot=MoT({"video": video, "action": action}, mot_checkpoint_mixed_attn=config.mot_checkpoint_mixed_attn),
-            vae=build_vae(parts.vae_kind, dtype, config.device),
+            vae=build_vae(parts.vae_kind, parts.vae_model_id, dtype, config.device),
             text_encoder=build_text_encoder(parts.text_encoder_kind, parts.text_encoder_model_id, dtype, config.device),
             tokenizer=build_tokenizer(parts.text_encoder_kind, parts.tokenizer_model_id, parts.tokenizer_max_len),
             text_dim=int(config.video_dit_config["text_dim"]),

@@ -11,12 +11,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import torch
-from lerobot.policies.fastwam.wan import (
-    WanVideoVAE38,
-    build_wan_tokenizer,
-    load_pretrained_wan_text_encoder,
-    load_pretrained_wan_vae,
-)
+from lerobot.policies.fastwam.wan import WanVideoVAE38, build_wan_tokenizer, load_pretrained_wan_text_encoder
 from lerobot.policies.fastwam.wan.components import WanTextEncoder
 
 TINY_SEED = 20260605
@@ -102,11 +97,16 @@ def build_tiny_text_encoder(dtype: torch.dtype, device: str) -> WanTextEncoder:
     return WanTextEncoder(dtype=dtype, device=device, pretrained=_seeded(build))
 
 
-def build_vae(kind: str, dtype: torch.dtype, device: str) -> WanVideoVAE38:
+def build_vae(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanVideoVAE38:
+    """The frozen VAE: `tiny`, or Wan2.2's from `model_id` (a Hub id or a local copy with a `vae/` folder)."""
     if kind == "tiny":
         return build_tiny_vae(dtype, device)
     if kind == "wan2.2":
-        return load_pretrained_wan_vae(torch_dtype=dtype, device=device)
+        from diffusers import AutoencoderKLWan
+
+        # LeRobot's `load_pretrained_wan_vae` always reads the Hub repo; this also accepts a local copy.
+        vae = AutoencoderKLWan.from_pretrained(model_id, subfolder="vae", torch_dtype=dtype)
+        return WanVideoVAE38(dtype=dtype, device=device, pretrained=vae)
     raise ValueError(f"Unknown VAE kind {kind!r}; expected 'tiny' or 'wan2.2'.")
 
 

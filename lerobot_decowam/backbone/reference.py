@@ -28,7 +28,9 @@ def resolve_backbone_dir(path_or_id: str, revision: str | None) -> tuple[Path, s
     if path.is_dir():
         return path, revision
     if path.suffix or path_or_id.startswith((".", "/", "~")) or path_or_id.count("/") != 1:
-        raise FileNotFoundError(f"Backbone {path_or_id!r} is neither a local checkpoint directory nor a Hub id 'owner/name'.")
+        raise FileNotFoundError(
+            f"Backbone {path_or_id!r} is neither a local checkpoint directory nor a Hub id 'owner/name'."
+        )
     from huggingface_hub import HfApi, snapshot_download
 
     resolved = revision or HfApi().model_info(path_or_id).sha
@@ -53,9 +55,13 @@ def read_backbone_config(backbone_dir: Path) -> dict:
     except json.JSONDecodeError as exc:
         raise ValueError(f"Backbone config {config_path} is not valid JSON ({exc.msg} at line {exc.lineno}).") from exc
     if config.get("type") not in BACKBONE_TYPES:
-        raise ValueError(f"Backbone {backbone_dir} is a {config.get('type')!r} checkpoint; expected one of {BACKBONE_TYPES}.")
+        raise ValueError(
+            f"Backbone {backbone_dir} is a {config.get('type')!r} checkpoint; expected one of {BACKBONE_TYPES}."
+        )
     if config.get("type") == "decowam" and config.get("stage", 1) != 1 and not config.get("backbone_embedded", False):
-        raise ValueError(f"Backbone {backbone_dir} is a Stage-2 checkpoint without backbone weights; point at its Stage-1 backbone.")
+        raise ValueError(
+            f"Backbone {backbone_dir} is a Stage-2 checkpoint without backbone weights; point at its Stage-1 backbone."
+        )
     return config
 
 
@@ -67,7 +73,9 @@ def check_architecture(backbone_config: dict, config) -> None:
             for key in _EXPERT_KEYS:
                 a, b = (theirs or {}).get(key), ours.get(key)
                 if _normalize(a) != _normalize(b):
-                    raise ValueError(f"Backbone has {name}.{key}={a}, but this config has {b}; use the backbone's preset and sizes.")
+                    raise ValueError(
+                        f"Backbone has {name}.{key}={a}, but this config has {b}; use the backbone's preset and sizes."
+                    )
         elif theirs != ours:
             raise ValueError(f"Backbone has {name}={theirs}, but this config has {ours}.")
 
@@ -102,6 +110,8 @@ def load_backbone_into(model: torch.nn.Module, backbone_state: dict[str, torch.T
         raise ValueError(f"Backbone checkpoint lacks {len(missing)} backbone tensors, e.g. {missing[:3]}.")
     for key, tensor in expected.items():
         if tuple(state[key].shape) != tuple(tensor.shape):
-            raise ValueError(f"Backbone tensor {key} has shape {tuple(state[key].shape)}, expected {tuple(tensor.shape)}.")
+            raise ValueError(
+                f"Backbone tensor {key} has shape {tuple(state[key].shape)}, expected {tuple(tensor.shape)}."
+            )
     with torch.no_grad():
         model.load_state_dict({k: state[k] for k in expected}, strict=False)

@@ -21,9 +21,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'model':<10}{'total (M)':>14}{'trainable (M)':>16}")
     print(f"{'FastWAM':<10}{table['fastwam_total_m']:>14.2f}{table['fastwam_trainable_m']:>16.2f}")
     print(f"{'DECOWAM':<10}{table['decowam_total_m']:>14.2f}{table['decowam_trainable_m']:>16.2f}")
-    print("Stage-2 paths (M): " + ", ".join(
-        f"{key[5:-2]} {value:.3f}" for key, value in table.items() if key.startswith("path_")
-    ))
+    print(
+        "Stage-2 paths (M): "
+        + ", ".join(f"{key[5:-2]} {value:.3f}" for key, value in table.items() if key.startswith("path_"))
+    )
     return 0
 
 

@@ -65,7 +65,9 @@ def replay_samples(dataset: LeRobotDataset, episodes: list[int], count: int) -> 
 def load_replay_dataset(root: str | Path, repo_id: str, config) -> LeRobotDataset:
     """The dataset at `root`, loaded with the frames and actions the policy `config` is supervised on."""
     meta = LeRobotDatasetMetadata(repo_id, root=root)
-    return LeRobotDataset(repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta), video_backend="pyav")
+    return LeRobotDataset(
+        repo_id, root=root, delta_timestamps=resolve_delta_timestamps(config, meta), video_backend="pyav"
+    )
 
 
 @torch.no_grad()
@@ -89,7 +91,11 @@ def replay(
         batch = preprocessor(batch)
         predicted = policy.predict_action_chunk(batch)
         recorded = batch["action"].to(predicted.device)
-        valid = (~batch["action_is_pad"]).to(predicted.dtype) if "action_is_pad" in batch else torch.ones(recorded.shape[:2])
+        valid = (
+            (~batch["action_is_pad"]).to(predicted.dtype)
+            if "action_is_pad" in batch
+            else torch.ones(recorded.shape[:2])
+        )
         error = predicted - recorded
         sq_err += float((error.pow(2).mean(dim=2) * valid).sum())
         abs_err += float((error.abs().mean(dim=2) * valid).sum())
@@ -103,12 +109,16 @@ def replay(
             frame_mse.extend((frames - recorded_frames).pow(2).mean(dim=(2, 3, 4)).flatten().tolist())
         if example is None:
             example = ReplayExample(
-                predicted[0].cpu().numpy(), recorded[0].cpu().numpy(),
+                predicted[0].cpu().numpy(),
+                recorded[0].cpu().numpy(),
                 None if frames is None else frames[0].cpu().numpy(),
                 None if recorded_frames is None else recorded_frames[0].cpu().numpy(),
             )
     result = ReplayResult(
-        samples=len(indices), a_mse=sq_err / weight, a_mae=abs_err / weight, a_l2=l2_err / weight,
+        samples=len(indices),
+        a_mse=sq_err / weight,
+        a_mae=abs_err / weight,
+        a_l2=l2_err / weight,
         a_mse_mean_action=sq_ref / weight,
     )
     if frame_mse:

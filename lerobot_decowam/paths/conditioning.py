@@ -46,10 +46,10 @@ class DecowamPaths(nn.Module):
         super().__init__()
         active = config.active_paths()
         if config.stage == 2 and not config.has_base and (config.use_base_arm or config.use_ego_motion):
-            logger.info("DECOWAM: no base channels (`base_indices=[]`): base/arm factorization and ego-motion token are off.")
-        self.adapters = (
-            VideoAdapters(video_hidden_dim, config.adapter_dim, num_layers) if active["adapters"] else None
-        )
+            logger.info(
+                "DECOWAM: no base channels (`base_indices=[]`): base/arm factorization and ego-motion token are off."
+            )
+        self.adapters = VideoAdapters(video_hidden_dim, config.adapter_dim, num_layers) if active["adapters"] else None
         self.future = (
             FutureBottleneck(
                 latent_channels=latent_channels,

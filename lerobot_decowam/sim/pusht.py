@@ -27,8 +27,9 @@ def _scripted_action(env, rng: np.random.Generator, step: int) -> np.ndarray:
     return np.clip(target + rng.normal(0.0, 5.0, size=2), 0.0, 512.0).astype(np.float32)
 
 
-def record_pusht_dataset(root: str | Path, episodes: int = 2, steps: int = 60, seed: int = 0,
-                         repo_id: str = "local/pusht_scripted") -> Path:
+def record_pusht_dataset(
+    root: str | Path, episodes: int = 2, steps: int = 60, seed: int = 0, repo_id: str = "local/pusht_scripted"
+) -> Path:
     """Write `episodes` scripted PushT episodes of `steps` steps to a LeRobotDataset at `root`."""
     import gym_pusht  # noqa: F401  (registers the environment)
     import gymnasium as gym
@@ -46,12 +47,14 @@ def record_pusht_dataset(root: str | Path, episodes: int = 2, steps: int = 60, s
             obs, _ = env.reset(seed=seed + episode)
             for step in range(steps):
                 action = _scripted_action(env, rng, step)
-                dataset.add_frame({
-                    "observation.image": obs["pixels"],
-                    "observation.state": obs["agent_pos"].astype(np.float32),
-                    "action": action,
-                    "task": TASK,
-                })
+                dataset.add_frame(
+                    {
+                        "observation.image": obs["pixels"],
+                        "observation.state": obs["agent_pos"].astype(np.float32),
+                        "action": action,
+                        "task": TASK,
+                    }
+                )
                 obs, *_ = env.step(action)
             dataset.save_episode()
     finally:

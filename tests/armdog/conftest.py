@@ -39,8 +39,13 @@ def fast_config(tmp_path: Path, raw_root: Path):
     """`fast_config(**overrides) -> ConvertConfig` writing to tmp_path/out with h264 ultrafast video."""
 
     def make(**overrides) -> ConvertConfig:
-        values = {"raw_root": raw_root, "output_root": tmp_path / "out", "repo_id": "local/armdog_test",
-                  "video": FAST_VIDEO, "text_encoder": "none"}
+        values = {
+            "raw_root": raw_root,
+            "output_root": tmp_path / "out",
+            "repo_id": "local/armdog_test",
+            "video": FAST_VIDEO,
+            "text_encoder": "none",
+        }
         values.update(overrides)
         return ConvertConfig(**values)
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -14,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from lerobot_decowam.armdog.convert import ConversionError, convert
-from lerobot_decowam.armdog.synthetic import truncate_file, write_synthetic_corpus, write_synthetic_episode
+from lerobot_decowam.armdog.synthetic import write_synthetic_corpus, write_synthetic_episode
 
 from .conftest import REPO_ROOT
 
@@ -28,20 +27,41 @@ def run_cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
 
 def test_exit_codes(raw_root, tmp_path):
     write_synthetic_episode(raw_root / "t/bad.hdf5", schema_version=3)
-    res = run_cli("--raw-root", str(raw_root), "--output-root", str(tmp_path / "o1"), "--repo-id", "local/x", *FAST,
-                  cwd=tmp_path)
+    res = run_cli(
+        "--raw-root", str(raw_root), "--output-root", str(tmp_path / "o1"), "--repo-id", "local/x", *FAST, cwd=tmp_path
+    )
     assert res.returncode == 1, res.stderr  # nothing could be converted
     assert "quarantined t/bad.hdf5: schema: root attribute schema_version is 3; expected 1." in res.stderr + res.stdout
     assert json.loads((tmp_path / "o1/meta/armdog/quarantine.jsonl").read_text())["reason"] == "schema"
-    res = run_cli("--raw-root", str(raw_root), "--output-root", str(tmp_path / "o2"), "--repo-id", "local/x",
-                  "--image-size", "32by40", cwd=tmp_path)
+    res = run_cli(
+        "--raw-root",
+        str(raw_root),
+        "--output-root",
+        str(tmp_path / "o2"),
+        "--repo-id",
+        "local/x",
+        "--image-size",
+        "32by40",
+        cwd=tmp_path,
+    )
     assert res.returncode == 2 and "--image-size must be HxW" in res.stderr
-    res = run_cli("--raw-root", str(raw_root), "--output-root", str(tmp_path / "o1"), "--repo-id", "local/x", *FAST,
-                  cwd=tmp_path)
+    res = run_cli(
+        "--raw-root", str(raw_root), "--output-root", str(tmp_path / "o1"), "--repo-id", "local/x", *FAST, cwd=tmp_path
+    )
     assert res.returncode == 2 and "is not empty; pass --resume" in res.stderr
     write_synthetic_episode(raw_root / "t/good.hdf5", seconds=2.0)
-    res = run_cli("--raw-root", str(raw_root), "--output-root", str(tmp_path / "o3"), "--repo-id", "local/x", *FAST,
-                  "--image-size", "24x40", cwd=tmp_path)
+    res = run_cli(
+        "--raw-root",
+        str(raw_root),
+        "--output-root",
+        str(tmp_path / "o3"),
+        "--repo-id",
+        "local/x",
+        *FAST,
+        "--image-size",
+        "24x40",
+        cwd=tmp_path,
+    )
     assert res.returncode == 0, res.stderr
     info = json.loads((tmp_path / "o3/meta/info.json").read_text())
     assert info["features"]["observation.images.head"]["shape"] == [24, 40, 3]
@@ -50,9 +70,22 @@ def test_exit_codes(raw_root, tmp_path):
 def test_resume_after_interruption(raw_root, tmp_path, fast_config):
     write_synthetic_corpus(raw_root, {"box_move": ("move the box", 6)}, seconds=4.0, camera_shape=(48, 64))
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, str(SCRIPT), "--raw-root", str(raw_root), "--output-root", str(out),
-                             "--repo-id", "local/armdog_test", *FAST], cwd=tmp_path,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            str(SCRIPT),
+            "--raw-root",
+            str(raw_root),
+            "--output-root",
+            str(out),
+            "--repo-id",
+            "local/armdog_test",
+            *FAST,
+        ],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     parts = out / ".armdog" / "parts"
     deadline = time.time() + 240
     while time.time() < deadline and len(list(parts.glob("*/armdog_record.json"))) < 2:

@@ -29,8 +29,13 @@ from lerobot_decowam.armdog.synthetic import (
 
 from .conftest import FAST_VIDEO
 
-GOOD = ["box_move/ep0.hdf5", "box_move/ep1.hdf5", "box_val__stay_01/ep0.hdf5", "box_val__stay_02/ep0.hdf5",
-        "faults/gap_short.hdf5"]
+GOOD = [
+    "box_move/ep0.hdf5",
+    "box_move/ep1.hdf5",
+    "box_val__stay_01/ep0.hdf5",
+    "box_val__stay_02/ep0.hdf5",
+    "faults/gap_short.hdf5",
+]
 EXPECTED_QUARANTINE = {
     "faults/backwards.hdf5": "non_monotonic",
     "faults/gap_long.hdf5": "dropout",
@@ -45,15 +50,26 @@ SPLITS = 'box_val: ["box_val__*"]\ntrain: ["box_move", "faults"]\n'
 
 
 def write_corpus(root: Path) -> None:
-    instructions = {"box_move": "move the box", "box_val__stay_01": "stay by the box",
-                    "box_val__stay_02": "stay by the box", "faults": "pick the bottle"}
+    instructions = {
+        "box_move": "move the box",
+        "box_val__stay_01": "stay by the box",
+        "box_val__stay_02": "stay by the box",
+        "faults": "pick the bottle",
+    }
     for i, source in enumerate(GOOD):
         kwargs = {"faults": [Dropout("arm", 1.0, 0.1)]} if "gap_short" in source else {}
-        write_synthetic_episode(root / source, seconds=2.5, seed=i, instruction=instructions[source.split("/")[0]],
-                                **kwargs)
-    bad = {"backwards": {"faults": [Backwards("arm", 1.0)]}, "gap_long": {"faults": [Dropout("command", 1.0, 0.6)]},
-           "nan_long": {"faults": [NonFinite("arm", 1.0, 0.5)]}, "no_gripper": {"omit": ("gripper",)},
-           "schema_v2": {"schema_version": 2}, "short": {"seconds": 0.6}, "truncated": {}}
+        write_synthetic_episode(
+            root / source, seconds=2.5, seed=i, instruction=instructions[source.split("/")[0]], **kwargs
+        )
+    bad = {
+        "backwards": {"faults": [Backwards("arm", 1.0)]},
+        "gap_long": {"faults": [Dropout("command", 1.0, 0.6)]},
+        "nan_long": {"faults": [NonFinite("arm", 1.0, 0.5)]},
+        "no_gripper": {"omit": ("gripper",)},
+        "schema_v2": {"schema_version": 2},
+        "short": {"seconds": 0.6},
+        "truncated": {},
+    }
     for i, (name, kwargs) in enumerate(bad.items()):
         kwargs.setdefault("seconds", 2.5)
         write_synthetic_episode(root / f"faults/{name}.hdf5", seed=100 + i, **kwargs)
@@ -72,8 +88,14 @@ def corpus(tmp_path_factory) -> Path:
 
 def config(corpus: Path, out: Path, **kw) -> ConvertConfig:
     kw.setdefault("text_encoder", "none")
-    return ConvertConfig(raw_root=corpus, output_root=out, repo_id="local/armdog_test", video=FAST_VIDEO,
-                         splits=corpus.parent / "splits.yaml", **kw)
+    return ConvertConfig(
+        raw_root=corpus,
+        output_root=out,
+        repo_id="local/armdog_test",
+        video=FAST_VIDEO,
+        splits=corpus.parent / "splits.yaml",
+        **kw,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -149,8 +171,7 @@ def test_splits_manifest_and_card(converted):
     assert splits["splits"]["train"]["episode_indices"] == [0, 1, 4]
     assert splits["unassigned_episode_indices"] == []
     card = (converted / "README.md").read_text()
-    for section in ("Motivation", "Composition", "Collection", "Preprocessing", "Uses", "Distribution",
-                    "Maintenance"):
+    for section in ("Motivation", "Composition", "Collection", "Preprocessing", "Uses", "Distribution", "Maintenance"):
         assert f"## {section}" in card
     assert "license: cc-by-4.0" in card and "Episodes: 5; frames: 190" in card and "duplicate: 1" in card
 
@@ -161,8 +182,9 @@ def test_second_conversion_with_two_workers_reproduces_the_manifest(corpus, conv
     a = json.loads((converted / "meta/armdog/splits.json").read_text())
     b = json.loads((tmp_path / "again/meta/armdog/splits.json").read_text())
     assert a["manifest_hash"] == b["manifest_hash"] and a == b
-    assert read_jsonl(converted / "meta/armdog/integrity.jsonl") == \
-        read_jsonl(tmp_path / "again/meta/armdog/integrity.jsonl")
+    assert read_jsonl(converted / "meta/armdog/integrity.jsonl") == read_jsonl(
+        tmp_path / "again/meta/armdog/integrity.jsonl"
+    )
 
 
 def test_shards_merge_into_the_same_dataset(corpus, converted, tmp_path):
@@ -173,8 +195,9 @@ def test_shards_merge_into_the_same_dataset(corpus, converted, tmp_path):
         assert not s.merged and not (tmp_path / f"shard{i}/meta").exists()
     summary = merge_parts([tmp_path / "shard0", tmp_path / "shard1"], config(corpus, tmp_path / "merged"))
     assert summary.converted == len(GOOD) and summary.quarantined == len(EXPECTED_QUARANTINE)
-    assert read_jsonl(tmp_path / "merged/meta/armdog/integrity.jsonl") == \
-        read_jsonl(converted / "meta/armdog/integrity.jsonl")
+    assert read_jsonl(tmp_path / "merged/meta/armdog/integrity.jsonl") == read_jsonl(
+        converted / "meta/armdog/integrity.jsonl"
+    )
     a = json.loads((converted / "meta/armdog/splits.json").read_text())["manifest_hash"]
     b = json.loads((tmp_path / "merged/meta/armdog/splits.json").read_text())["manifest_hash"]
     assert a == b
@@ -190,16 +213,36 @@ def test_task_embeddings_are_written_once_per_task(converted):
 
 def test_lerobot_train_consumes_the_output(converted, tmp_path):
     """A two-step ACT run on one split, read with the pyav backend, entirely offline."""
-    cmd = [sys.executable, "-m", "lerobot.scripts.lerobot_train", "--dataset.repo_id=local/armdog_test",
-           f"--dataset.root={converted}", "--dataset.video_backend=pyav", "--dataset.episodes=[2,3]",
-           "--policy.type=act", "--policy.device=cpu", "--policy.push_to_hub=false",
-           "--policy.pretrained_backbone_weights=null", "--policy.dim_model=32", "--policy.n_heads=2",
-           "--policy.dim_feedforward=64", "--policy.n_encoder_layers=1", "--policy.n_decoder_layers=1",
-           "--policy.chunk_size=4", "--policy.n_action_steps=4", "--policy.use_vae=false", "--batch_size=2",
-           "--num_workers=0", "--steps=2", "--save_checkpoint=false", "--wandb.enable=false",
-           f"--output_dir={tmp_path / 'train'}"]
-    res = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600,
-                         env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "lerobot.scripts.lerobot_train",
+        "--dataset.repo_id=local/armdog_test",
+        f"--dataset.root={converted}",
+        "--dataset.video_backend=pyav",
+        "--dataset.episodes=[2,3]",
+        "--policy.type=act",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--policy.pretrained_backbone_weights=null",
+        "--policy.dim_model=32",
+        "--policy.n_heads=2",
+        "--policy.dim_feedforward=64",
+        "--policy.n_encoder_layers=1",
+        "--policy.n_decoder_layers=1",
+        "--policy.chunk_size=4",
+        "--policy.n_action_steps=4",
+        "--policy.use_vae=false",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--steps=2",
+        "--save_checkpoint=false",
+        "--wandb.enable=false",
+        f"--output_dir={tmp_path / 'train'}",
+    ]
+    res = subprocess.run(
+        cmd, cwd=tmp_path, capture_output=True, text=True, timeout=600, env={**os.environ, "HF_HUB_OFFLINE": "1"}
+    )
     assert res.returncode == 0, res.stderr[-3000:]
     assert "dataset.num_episodes=2" in res.stdout + res.stderr and "End of training" in res.stdout + res.stderr
 
@@ -216,8 +259,7 @@ EXPECTED_DOCTOR_WARNINGS = [
 
 def test_lerobot_doctor_finds_only_the_expected_warnings(converted):
     doctor = Path(sys.executable).with_name("lerobot-doctor")
-    res = subprocess.run([str(doctor), "check", str(converted), "--json"], capture_output=True, text=True,
-                         timeout=300)
+    res = subprocess.run([str(doctor), "check", str(converted), "--json"], capture_output=True, text=True, timeout=300)
     report = json.loads(res.stdout)
     assert report["summary"]["FAIL"] == 0 and report["total_episodes"] == len(GOOD)
     warnings = [m["message"] for c in report["checks"] for m in c["messages"] if m["severity"] == "WARN"]

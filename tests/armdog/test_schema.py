@@ -22,8 +22,11 @@ def test_valid_episode_reads_every_stream(make_episode):
     try:
         assert set(ep.numeric) == {"arm", "gripper", "base", "command", "legs", "imu"}
         assert set(ep.cameras) == {"head", "wrist"} and ep.cameras["head"].shape == (32, 40)
-        assert ep.layout(with_depth=True) == {"robot_type": "armdog", "cameras": {
-            "head": [32, 40, "depth"], "wrist": [32, 40, "depth"]}, "optional": ["base.pose", "imu", "legs"]}
+        assert ep.layout(with_depth=True) == {
+            "robot_type": "armdog",
+            "cameras": {"head": [32, 40, "depth"], "wrist": [32, 40, "depth"]},
+            "optional": ["base.pose", "imu", "legs"],
+        }
         assert ep.instruction == "move the box to the left" and ep.episode_id == "ep0"
     finally:
         ep.close()
@@ -63,7 +66,9 @@ def test_wrong_dtype(make_episode):
 
 
 def test_wrong_shape(make_episode):
-    path, _ = make_episode(omit=("gripper/position",), extra_datasets={"gripper/position": np.zeros((126, 2), np.float32)})
+    path, _ = make_episode(
+        omit=("gripper/position",), extra_datasets={"gripper/position": np.zeros((126, 2), np.float32)}
+    )
     err = rejected(path)
     assert err.reason == "schema" and "/gripper/position has shape (126, 2)" in err.detail
 
@@ -95,13 +100,16 @@ def test_missing_instruction(make_episode):
     assert rejected(path).reason == "schema"
 
 
-@pytest.mark.parametrize("omit, expected", [
-    (("gripper",), "required group /gripper is missing"),
-    (("arm/qvel",), "group /arm lacks dataset(s) ['qvel']"),
-    (("command/base_velocity",), "group /command lacks dataset(s) ['base_velocity']"),
-    (("base/velocity",), "group /base lacks dataset(s) ['velocity']"),
-    (("camera/head",), "no camera group"),
-])
+@pytest.mark.parametrize(
+    "omit, expected",
+    [
+        (("gripper",), "required group /gripper is missing"),
+        (("arm/qvel",), "group /arm lacks dataset(s) ['qvel']"),
+        (("command/base_velocity",), "group /command lacks dataset(s) ['base_velocity']"),
+        (("base/velocity",), "group /base lacks dataset(s) ['velocity']"),
+        (("camera/head",), "no camera group"),
+    ],
+)
 def test_missing_stream(make_episode, omit, expected):
     path, _ = make_episode(omit=omit)
     err = rejected(path)

@@ -36,7 +36,12 @@ def test_base_indices_out_of_range_for_a_2d_embodiment():
     with pytest.raises(ValueError, match=r"`base_indices` \[7, 8, 9\] has indices .* sets `base_indices=\[\]`"):
         tiny_config(arm_indices=[0, 1], **kwargs)
     config = tiny_config(arm_indices=[0, 1], base_indices=[], stage=2, backbone_embedded=True, **kwargs)
-    assert config.active_paths() == {"adapters": True, "future_bottleneck": True, "base_arm": False, "ego_motion": False}
+    assert config.active_paths() == {
+        "adapters": True,
+        "future_bottleneck": True,
+        "base_arm": False,
+        "ego_motion": False,
+    }
 
 
 def test_overlapping_channel_roles_are_refused():
@@ -46,7 +51,9 @@ def test_overlapping_channel_roles_are_refused():
 
 def test_embodiment_without_base_turns_base_paths_off_and_says_so(stage1_dir, caplog):
     with caplog.at_level(logging.INFO, logger="lerobot_decowam"):
-        policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), base_indices=[], arm_indices=list(range(14))))
+        policy = DecowamPolicy(
+            tiny_config(stage=2, backbone_path=str(stage1_dir), base_indices=[], arm_indices=list(range(14)))
+        )
     paths = policy.model.paths
     assert paths.base_arm is None and paths.ego is None
     assert paths.adapters is not None and paths.future is not None

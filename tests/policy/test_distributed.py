@@ -14,16 +14,40 @@ from safetensors.torch import load_file
 def _launch(dataset: Path, output: Path, port: int, *extra: str) -> str:
     accelerate = Path(sys.executable).with_name("accelerate")
     command = [
-        str(accelerate), "launch", "--multi_gpu", "--num_processes=2", "--num_machines=1",
-        "--mixed_precision=no", "--dynamo_backend=no", f"--main_process_port={port}",
-        "-m", "lerobot.scripts.lerobot_train",
-        "--dataset.repo_id=local/toy", f"--dataset.root={dataset}", "--dataset.video_backend=pyav",
-        "--policy.type=decowam", "--policy.preset=tiny", "--policy.device=cpu", "--policy.push_to_hub=false",
-        "--batch_size=2", "--num_workers=0", "--steps=3", "--save_freq=3", "--log_freq=1",
-        "--wandb.enable=false", f"--output_dir={output}", *extra,
+        str(accelerate),
+        "launch",
+        "--multi_gpu",
+        "--num_processes=2",
+        "--num_machines=1",
+        "--mixed_precision=no",
+        "--dynamo_backend=no",
+        f"--main_process_port={port}",
+        "-m",
+        "lerobot.scripts.lerobot_train",
+        "--dataset.repo_id=local/toy",
+        f"--dataset.root={dataset}",
+        "--dataset.video_backend=pyav",
+        "--policy.type=decowam",
+        "--policy.preset=tiny",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--steps=3",
+        "--save_freq=3",
+        "--log_freq=1",
+        "--wandb.enable=false",
+        f"--output_dir={output}",
+        *extra,
     ]
-    result = subprocess.run(command, capture_output=True, text=True, cwd=output.parent, timeout=600,
-                            env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    result = subprocess.run(
+        command,
+        capture_output=True,
+        text=True,
+        cwd=output.parent,
+        timeout=600,
+        env={**os.environ, "HF_HUB_OFFLINE": "1"},
+    )
     assert result.returncode == 0, result.stderr[-4000:]
     return result.stdout + result.stderr
 

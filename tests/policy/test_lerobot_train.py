@@ -15,11 +15,24 @@ from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 def _train(dataset: Path, output: Path, *extra: str) -> str:
     command = [
-        sys.executable, "-m", "lerobot.scripts.lerobot_train",
-        "--dataset.repo_id=local/toy", f"--dataset.root={dataset}", "--dataset.video_backend=pyav",
-        "--policy.type=decowam", "--policy.preset=tiny", "--policy.device=cpu", "--policy.push_to_hub=false",
-        "--batch_size=2", "--num_workers=0", "--steps=4", "--save_freq=4", "--log_freq=2",
-        "--wandb.enable=false", f"--output_dir={output}", *extra,
+        sys.executable,
+        "-m",
+        "lerobot.scripts.lerobot_train",
+        "--dataset.repo_id=local/toy",
+        f"--dataset.root={dataset}",
+        "--dataset.video_backend=pyav",
+        "--policy.type=decowam",
+        "--policy.preset=tiny",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--batch_size=2",
+        "--num_workers=0",
+        "--steps=4",
+        "--save_freq=4",
+        "--log_freq=2",
+        "--wandb.enable=false",
+        f"--output_dir={output}",
+        *extra,
     ]
     env = {**os.environ, "HF_HUB_OFFLINE": "1"}
     result = subprocess.run(command, capture_output=True, text=True, env=env, cwd=output.parent, timeout=600)

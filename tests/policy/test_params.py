@@ -32,7 +32,9 @@ def test_ablation_switches_change_the_trainable_footprint():
 def test_console_script_prints_json_with_the_documented_keys():
     out = subprocess.run(
         [sys.executable, "-m", "lerobot_decowam.cli.params", "--preset", "paper", "--json"],
-        capture_output=True, text=True, check=True,
+        capture_output=True,
+        text=True,
+        check=True,
     )
     table = json.loads(out.stdout)
     for key in ("fastwam_total_m", "fastwam_trainable_m", "decowam_total_m", "decowam_trainable_m"):

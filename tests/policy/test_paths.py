@@ -28,7 +28,9 @@ def test_adapter_follows_the_paper_formula_once_trained():
     with torch.no_grad():
         adapter.alpha.fill_(0.5)
     h = torch.randn(4, 6)
-    expected = h + 0.5 * adapter.up(nn.functional.silu(adapter.down(nn.functional.layer_norm(h, (6,), adapter.norm.weight, adapter.norm.bias))))
+    expected = h + 0.5 * adapter.up(
+        nn.functional.silu(adapter.down(nn.functional.layer_norm(h, (6,), adapter.norm.weight, adapter.norm.bias)))
+    )
     torch.testing.assert_close(adapter(h), expected)
 
 
@@ -90,8 +92,17 @@ def test_ego_motion_reads_only_the_base_channels():
 
 def test_distillation_trains_the_student_but_not_the_teacher():
     bottleneck = FutureBottleneck(
-        latent_channels=4, state_dim=3, action_horizon=2, action_dim=2, context_dim=5, latent_dim=6,
-        hidden_dim=8, context_scale=1.0, lambda_act=0.0, lambda_dist=1.0, lambda_geom=0.0,
+        latent_channels=4,
+        state_dim=3,
+        action_horizon=2,
+        action_dim=2,
+        context_dim=5,
+        latent_dim=6,
+        hidden_dim=8,
+        context_scale=1.0,
+        lambda_act=0.0,
+        lambda_dist=1.0,
+        lambda_geom=0.0,
     )
     current, future, state = torch.randn(4, 8), torch.randn(4, 8), torch.randn(4, 3)
     z_student = bottleneck.student_latent(current, state)
@@ -104,8 +115,17 @@ def test_distillation_trains_the_student_but_not_the_teacher():
 
 def test_student_latent_is_a_function_of_present_inputs_only():
     bottleneck = FutureBottleneck(
-        latent_channels=4, state_dim=3, action_horizon=2, action_dim=2, context_dim=5, latent_dim=6,
-        hidden_dim=8, context_scale=1.0, lambda_act=1.0, lambda_dist=1.0, lambda_geom=1.0,
+        latent_channels=4,
+        state_dim=3,
+        action_horizon=2,
+        action_dim=2,
+        context_dim=5,
+        latent_dim=6,
+        hidden_dim=8,
+        context_scale=1.0,
+        lambda_act=1.0,
+        lambda_dist=1.0,
+        lambda_geom=1.0,
     )
     assert bottleneck.student[0].in_features == 8 + 3
     assert bottleneck.teacher[0].in_features == 8 + 8 + 3

@@ -181,7 +181,9 @@ def test_processor_passes_images_through_and_round_trips_actions():
     pre, post = make_pre_post_processors(config, dataset_stats=stats)
     image = torch.rand(3, 64, 64)
     action = torch.randn(14)
-    out = pre({"observation.images.image": image, "observation.state": torch.arange(14.0), "action": action, "task": "x"})
+    out = pre(
+        {"observation.images.image": image, "observation.state": torch.arange(14.0), "action": action, "task": "x"}
+    )
     assert torch.equal(out["observation.images.image"][0], image)
     torch.testing.assert_close(out["observation.state"][0], torch.zeros(14))
     torch.testing.assert_close(post(out["action"]), action.unsqueeze(0))

@@ -10,8 +10,8 @@ import torch
 from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy
 from safetensors.torch import load_file
 
-from lerobot_decowam.modeling_decowam import DecowamPolicy, is_training_only
 from lerobot_decowam.backbone.fastwam_baseline import offline_fastwam_policy
+from lerobot_decowam.modeling_decowam import DecowamPolicy, is_training_only
 
 from .conftest import live_batch, tiny_config, training_batch
 
@@ -117,7 +117,9 @@ def test_deployment_load_needs_no_teacher_or_heads(stage1_dir, tmp_path):
 
 
 def test_checkpoint_from_other_path_switches_is_refused(stage1_dir, tmp_path):
-    DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), use_ego_motion=False)).save_pretrained(tmp_path / "s2")
+    DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), use_ego_motion=False)).save_pretrained(
+        tmp_path / "s2"
+    )
     config = json.loads((tmp_path / "s2" / "config.json").read_text())
     config["use_ego_motion"] = True
     (tmp_path / "s2" / "config.json").write_text(json.dumps(config))
@@ -136,7 +138,9 @@ def test_self_contained_export_loads_without_its_backbone(stage1_dir, tmp_path):
             p.add_(0.05 * torch.randn_like(p))
     policy.save_pretrained(tmp_path / "s2")
     assert export_main(["--checkpoint", str(tmp_path / "s2"), "--output", str(tmp_path / "full")]) == 0
-    assert export_main(["--checkpoint", str(tmp_path / "s2"), "--output", str(tmp_path / "deploy"), "--deployment"]) == 0
+    assert (
+        export_main(["--checkpoint", str(tmp_path / "s2"), "--output", str(tmp_path / "deploy"), "--deployment"]) == 0
+    )
     shutil.rmtree(backbone)
     obs = live_batch()
     expected = policy.predict_action_chunk(obs)
@@ -144,4 +148,6 @@ def test_self_contained_export_loads_without_its_backbone(stage1_dir, tmp_path):
         exported = DecowamPolicy.from_pretrained(tmp_path / name)
         assert exported.config.backbone_embedded
         assert torch.equal(exported.predict_action_chunk(obs), expected), name
-    assert (tmp_path / "deploy" / "model.safetensors").stat().st_size < (tmp_path / "full" / "model.safetensors").stat().st_size
+    assert (tmp_path / "deploy" / "model.safetensors").stat().st_size < (
+        tmp_path / "full" / "model.safetensors"
+    ).stat().st_size

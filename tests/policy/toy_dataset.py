@@ -15,7 +15,9 @@ NAMES = [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base
 TASKS = ["pick up the box", "push the box to the left"]
 
 
-def make_toy_dataset(root: Path, episodes: int = 2, frames: int = 60, size: tuple[int, int] = (64, 64), fps: int = 15) -> Path:
+def make_toy_dataset(
+    root: Path, episodes: int = 2, frames: int = 60, size: tuple[int, int] = (64, 64), fps: int = 15
+) -> Path:
     features = {
         "observation.images.head": {"dtype": "video", "shape": (*size, 3), "names": ["height", "width", "channels"]},
         "observation.state": {"dtype": "float32", "shape": (14,), "names": NAMES},
@@ -36,14 +38,16 @@ def make_toy_dataset(root: Path, episodes: int = 2, frames: int = 60, size: tupl
         for i in range(frames):
             image = np.full((height, width, 3), 30, dtype=np.uint8)
             y = int((0.5 + 0.35 * arm[i, 0]) * (height - 12))
-            x = int((0.5 + 0.35 * np.tanh(base[:i + 1, 0].sum() / fps)) * (width - 12))
+            x = int((0.5 + 0.35 * np.tanh(base[: i + 1, 0].sum() / fps)) * (width - 12))
             image[y : y + 12, x : x + 12] = (250, 200, 40)
-            dataset.add_frame({
-                "observation.images.head": image,
-                "observation.state": state[i],
-                "action": action[i],
-                "task": TASKS[episode % len(TASKS)],
-            })
+            dataset.add_frame(
+                {
+                    "observation.images.head": image,
+                    "observation.state": state[i],
+                    "action": action[i],
+                    "task": TASKS[episode % len(TASKS)],
+                }
+            )
         dataset.save_episode()
     dataset.finalize()
     return Path(root)

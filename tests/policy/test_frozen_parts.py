@@ -1,0 +1,54 @@
+"""The frozen parts: seeded tiny builds, and the paper preset's loaders reading a local copy."""
+
+from __future__ import annotations
+
+import torch
+
+from lerobot_decowam.backbone.frozen_parts import (
+    ByteTokenizer,
+    build_text_encoder,
+    build_tiny_text_encoder,
+    build_tiny_vae,
+    build_vae,
+)
+
+
+def test_tiny_parts_are_identical_on_every_build_and_leave_the_rng_alone():
+    torch.manual_seed(123)
+    expected_next = torch.rand(1)
+    torch.manual_seed(123)
+    first_vae, first_text = build_tiny_vae(torch.float32, "cpu"), build_tiny_text_encoder(torch.float32, "cpu")
+    assert torch.equal(torch.rand(1), expected_next)
+    second_vae, second_text = build_tiny_vae(torch.float32, "cpu"), build_tiny_text_encoder(torch.float32, "cpu")
+    for a, b in ((first_vae, second_vae), (first_text, second_text)):
+        for (name, x), (_, y) in zip(a.state_dict().items(), b.state_dict().items(), strict=True):
+            assert torch.equal(x, y), name
+
+
+def test_tiny_vae_has_wan22_latent_shape_and_causal_first_frame():
+    vae = build_tiny_vae(torch.float32, "cpu")
+    video = torch.rand(1, 3, 9, 64, 64) * 2 - 1
+    latents = vae.encode(video)
+    assert latents.shape == (1, 48, 3, 4, 4)
+    changed = video.clone()
+    changed[:, :, 1:] = torch.rand_like(changed[:, :, 1:])
+    torch.testing.assert_close(vae.encode(changed)[:, :, :1], latents[:, :, :1])
+    torch.testing.assert_close(vae.encode(video[:, :, :1]), latents[:, :, :1], atol=1e-5, rtol=1e-5)
+
+
+def test_byte_tokenizer_pads_truncates_and_masks():
+    ids, mask = ByteTokenizer(seq_len=6)(["ab", "abcdefgh"], return_mask=True)
+    assert ids.tolist() == [[ord("a") + 2, ord("b") + 2, 1, 0, 0, 0], [ord(c) + 2 for c in "abcdef"]]
+    assert mask.tolist() == [[1, 1, 1, 0, 0, 0], [1] * 6]
+
+
+def test_paper_loaders_read_a_local_copy_in_the_hub_layout(tmp_path):
+    tiny_vae = build_tiny_vae(torch.float32, "cpu")
+    tiny_vae.vae.save_pretrained(tmp_path / "vae")
+    tiny_text = build_tiny_text_encoder(torch.float32, "cpu")
+    tiny_text.model.save_pretrained(tmp_path / "text_encoder")
+    vae = build_vae("wan2.2", str(tmp_path), torch.float32, "cpu")
+    text = build_text_encoder("umt5-xxl", str(tmp_path), torch.float32, "cpu")
+    for loaded, original in ((vae, tiny_vae), (text, tiny_text)):
+        for key, value in original.state_dict().items():
+            assert torch.equal(loaded.state_dict()[key], value), key
