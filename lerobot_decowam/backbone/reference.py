@@ -31,11 +31,11 @@ def resolve_backbone_dir(path_or_id: str, revision: str | None) -> tuple[Path, s
         raise FileNotFoundError(
             f"Backbone {path_or_id!r} is neither a local checkpoint directory nor a Hub id 'owner/name'."
         )
-    from huggingface_hub import HfApi, snapshot_download
+    from huggingface_hub import snapshot_download
 
-    resolved = revision or HfApi().model_info(path_or_id).sha
-    local = snapshot_download(repo_id=path_or_id, revision=resolved, allow_patterns=[CONFIG_FILE, WEIGHTS_FILE])
-    return Path(local), resolved
+    local = Path(snapshot_download(repo_id=path_or_id, revision=revision, allow_patterns=[CONFIG_FILE, WEIGHTS_FILE]))
+    # The Hub cache names each snapshot folder after the commit it resolved to.
+    return local, local.name
 
 
 def file_sha256(path: Path, chunk_bytes: int = 16 << 20) -> str:

@@ -151,3 +151,30 @@ def test_self_contained_export_loads_without_its_backbone(stage1_dir, tmp_path):
     assert (tmp_path / "deploy" / "model.safetensors").stat().st_size < (
         tmp_path / "full" / "model.safetensors"
     ).stat().st_size
+
+
+def test_a_hub_id_backbone_resolves_from_the_hub_cache_with_its_revision(stage1_dir, tmp_path):
+    """A Hub id is resolved by `huggingface_hub` (here offline, from a cache laid out as the Hub's)."""
+    import os
+    import subprocess
+    import sys
+
+    commit = "0123456789abcdef0123456789abcdef01234567"
+    repo = tmp_path / "hub" / "models--decowam-test--tiny-backbone"
+    shutil.copytree(stage1_dir, repo / "snapshots" / commit)
+    (repo / "refs").mkdir()
+    (repo / "refs" / "main").write_text(commit)
+    code = (
+        "from lerobot_decowam.configuration_decowam import DecowamConfig\n"
+        "from lerobot_decowam.modeling_decowam import DecowamPolicy\n"
+        "p = DecowamPolicy(DecowamConfig(preset='tiny', device='cpu', stage=2, backbone_path='decowam-test/tiny-backbone'))\n"
+        "print(p.config.backbone_revision, p.config.backbone_sha256)\n"
+    )
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HUB_CACHE": str(tmp_path / "hub")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    revision, digest = out.stdout.split()[-2:]
+    assert revision == commit
+    from lerobot_decowam.backbone.reference import file_sha256
+
+    assert digest == file_sha256(stage1_dir / "model.safetensors")
