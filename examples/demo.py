@@ -4,7 +4,7 @@
    task folder and a held-out `box_val__*` folder;
 2. convert it with the ARMDOG converter (splits manifest, integrity records, task embeddings);
 3. train Stage 1 (the whole tiny FastWAM backbone) and then Stage 2 (frozen backbone,
-   four paths) through LeRobot's own `lerobot-train`;
+   four paths, the converter's precomputed task contexts) through LeRobot's own `lerobot-train`;
 4. replay both checkpoints open-loop on the held-out split and print the
    predicted-action error, with a plot of an action chunk and of the predicted frames.
 
@@ -35,36 +35,61 @@ def write_raw_corpus(raw: Path, episodes_per_folder: int, seconds: float) -> Non
         for folder, instruction in folders.items():
             for index in range(episodes_per_folder if folders is TRAIN_FOLDERS else 2):
                 write_synthetic_episode(
-                    raw / folder / f"ep{index:03d}.hdf5", seconds=seconds, seed=seed,
-                    instruction=instruction, camera_shape=(64, 64), legs=True, imu=True, base_pose=True,
+                    raw / folder / f"ep{index:03d}.hdf5",
+                    seconds=seconds,
+                    seed=seed,
+                    instruction=instruction,
+                    camera_shape=(64, 64),
+                    legs=True,
+                    imu=True,
+                    base_pose=True,
                 )
                 seed += 1
 
 
 def convert_corpus(raw: Path, dataset: Path, splits_file: Path) -> dict:
+    import yaml
+
     from lerobot_decowam.armdog.convert import ConvertConfig, convert
     from lerobot_decowam.armdog.writer import VideoOptions
 
-    import yaml
-
     splits_file.write_text(yaml.safe_dump(SPLITS))
-    summary = convert(ConvertConfig(
-        raw_root=raw, output_root=dataset, repo_id=REPO_ID, splits=splits_file,
-        video=VideoOptions(vcodec="h264", preset="ultrafast"), text_encoder="tiny",
-    ))
+    summary = convert(
+        ConvertConfig(
+            raw_root=raw,
+            output_root=dataset,
+            repo_id=REPO_ID,
+            splits=splits_file,
+            video=VideoOptions(vcodec="h264", preset="ultrafast"),
+            text_encoder="tiny",
+        )
+    )
     print(f"converted {summary.converted} of {summary.inputs} raw episodes ({summary.frames} frames at 15 Hz)")
     return json.loads((dataset / "meta" / "armdog" / "splits.json").read_text())
 
 
 def lerobot_train(dataset: Path, output: Path, episodes: list[int], steps: int, *extra: str) -> Path:
     command = [
-        sys.executable, "-m", "lerobot.scripts.lerobot_train",
-        f"--dataset.repo_id={REPO_ID}", f"--dataset.root={dataset}", "--dataset.video_backend=pyav",
+        sys.executable,
+        "-m",
+        "lerobot.scripts.lerobot_train",
+        f"--dataset.repo_id={REPO_ID}",
+        f"--dataset.root={dataset}",
+        "--dataset.video_backend=pyav",
         f"--dataset.episodes={json.dumps(episodes)}",
-        "--policy.type=decowam", "--policy.preset=tiny", "--policy.device=cpu", "--policy.push_to_hub=false",
-        "--policy.optimizer_lr=3e-4", "--batch_size=4", "--num_workers=0", f"--steps={steps}",
-        f"--save_freq={steps}", f"--log_freq={max(1, steps // 5)}", "--wandb.enable=false",
-        f"--output_dir={output}", *extra,
+        "--policy.type=decowam",
+        "--policy.preset=tiny",
+        "--policy.device=cpu",
+        "--policy.push_to_hub=false",
+        "--policy.optimizer_lr=3e-4",
+        "--batch_size=4",
+        "--num_workers=0",
+        f"--steps={steps}",
+        f"--save_freq={steps}",
+        f"--log_freq={max(1, steps // 5)}",
+        "--wandb.enable=false",
+        f"--output_dir={output}",
+        *extra,
     ]
     print("$ lerobot-train " + " ".join(command[3:]))
     subprocess.run(command, check=True, env={**os.environ, "HF_HUB_OFFLINE": "1"})
@@ -97,8 +122,14 @@ def main() -> None:
     print("3/4 training Stage 1 then Stage 2 with lerobot-train")
     stage1 = lerobot_train(dataset, out / "stage1", train_episodes, args.stage1_steps)
     stage2 = lerobot_train(
-        dataset, out / "stage2", train_episodes, args.stage2_steps,
-        "--policy.stage=2", f"--policy.backbone_path={stage1}",
+        dataset,
+        out / "stage2",
+        train_episodes,
+        args.stage2_steps,
+        "--policy.stage=2",
+        f"--policy.backbone_path={stage1}",
+        # The converter's per-task text contexts: Stage 2 loads no text encoder at all.
+        f"--policy.text_embeddings_path={dataset}",
     )
 
     print("4/4 open-loop replay on the held-out split")
