@@ -13,10 +13,28 @@ DEMO = Path(__file__).resolve().parents[1] / "examples" / "demo.py"
 
 def test_demo_runs_end_to_end(tmp_path):
     out = tmp_path / "demo"
-    args = ["--output", str(out), "--stage1-steps", "3", "--stage2-steps", "3", "--replay-samples", "2",
-            "--episodes-per-folder", "1", "--seconds", "5"]
-    result = subprocess.run([sys.executable, str(DEMO), *args], capture_output=True, text=True, timeout=900,
-                            cwd=tmp_path, env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    args = [
+        "--output",
+        str(out),
+        "--stage1-steps",
+        "3",
+        "--stage2-steps",
+        "3",
+        "--replay-samples",
+        "2",
+        "--episodes-per-folder",
+        "1",
+        "--seconds",
+        "5",
+    ]
+    result = subprocess.run(
+        [sys.executable, str(DEMO), *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        cwd=tmp_path,
+        env={**os.environ, "HF_HUB_OFFLINE": "1"},
+    )
     assert result.returncode == 0, result.stderr[-4000:]
     assert "Stage 2 (DECOWAM)" in result.stdout and "mean action" in result.stdout
     metrics = json.loads((out / "replay.json").read_text())
