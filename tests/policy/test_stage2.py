@@ -167,7 +167,8 @@ def test_a_hub_id_backbone_resolves_from_the_hub_cache_with_its_revision(stage1_
     code = (
         "from lerobot_decowam.configuration_decowam import DecowamConfig\n"
         "from lerobot_decowam.modeling_decowam import DecowamPolicy\n"
-        "p = DecowamPolicy(DecowamConfig(preset='tiny', device='cpu', stage=2, backbone_path='decowam-test/tiny-backbone'))\n"
+        "config = DecowamConfig(preset='tiny', device='cpu', stage=2, backbone_path='decowam-test/tiny-backbone')\n"
+        "p = DecowamPolicy(config)\n"
         "print(p.config.backbone_revision, p.config.backbone_sha256)\n"
     )
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "HF_HUB_CACHE": str(tmp_path / "hub")}
