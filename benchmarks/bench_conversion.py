@@ -2,23 +2,31 @@
 """Conversion throughput against its floor (encoding the same frames alone), and peak memory.
 
     python benchmarks/bench_conversion.py [--episodes 4] [--seconds 20] [--shape 240x320]
-        [--vcodec libsvtav1] [--long-minutes 10]
+        [--vcodec libsvtav1] [--encoder-threads default,1] [--long-minutes 10]
 
 The floor encodes exactly the frames the conversion writes (the aligned 15 Hz frames of the
-same episodes) with the same codec settings, through PyAV, with no reading, alignment or
-dataset writing. Every figure is measured in the same run, so the ratios are comparable on
-any machine; the output is one JSON object.
+same episodes) with the same codec, codec options, encoder thread count, pixel format and
+timestamps as LeRobot's streaming encoder, through PyAV, with no reading, alignment or
+dataset writing; with N processes each encodes its share of the episodes.
+
+`--encoder-threads` lists the per-worker encoder thread counts to measure: `default` leaves
+the codec's choice (libsvtav1 then uses every core in each worker, so adding workers mostly
+oversubscribes the CPU), a number sets it (`lp` for libsvtav1, `threads` for h264/hevc) for
+the floor and the conversion alike. Every figure is measured in the same run, so the ratios
+are comparable on any machine; the output is one JSON object.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from fractions import Fraction
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,16 +61,21 @@ def encode_only(frames: list[np.ndarray], out: Path, video: VideoOptions, fps: i
         stream = container.add_stream(enc.vcodec, rate=fps, options=options)
         stream.pix_fmt = enc.pix_fmt
         stream.height, stream.width = frames[0].shape[:2]
-        for frame in frames:
-            for packet in stream.encode(av.VideoFrame.from_ndarray(frame, format="rgb24")):
+        stream.time_base = Fraction(1, fps)
+        for pts, frame in enumerate(frames):
+            video_frame = av.VideoFrame.from_ndarray(frame, format="rgb24")
+            video_frame.pts, video_frame.time_base = pts, Fraction(1, fps)
+            for packet in stream.encode(video_frame):
                 container.mux(packet)
         for packet in stream.encode():
             container.mux(packet)
 
 
-def floor_seconds(paths: list[Path], video: VideoOptions, fps: int, processes: int, tmp: Path) -> tuple[float, int]:
+def floor_seconds(
+    frames: dict[Path, list[np.ndarray]], video: VideoOptions, fps: int, processes: int, tmp: Path
+) -> tuple[float, int]:
     """Encode-only wall time for all episodes split over `processes` (frames decoded beforehand)."""
-    frames = {p: aligned_frames(p, fps) for p in paths}
+    paths = list(frames)
     n = sum(len(f) for f in frames.values())
     if processes == 1:
         start = time.perf_counter()
@@ -86,16 +99,23 @@ _FRAMES: dict = {}
 def _encode_frames_job(args) -> None:
     paths, out_dir, video, fps = args
     for p in paths:
-        encode_only(_FRAMES[Path(p)], Path(out_dir) / f"floor_{Path(p).stem}_{Path(p).parent.name}.mp4",
-                    VideoOptions(**video), fps)
+        encode_only(
+            _FRAMES[Path(p)],
+            Path(out_dir) / f"floor_{Path(p).stem}_{Path(p).parent.name}.mp4",
+            VideoOptions(**video),
+            fps,
+        )
 
 
 def conversion_seconds(raw: Path, out: Path, video: VideoOptions, workers: int) -> tuple[float, int]:
     if out.exists():
         shutil.rmtree(out)
     start = time.perf_counter()
-    summary = convert(ConvertConfig(raw_root=raw, output_root=out, repo_id="bench/armdog", workers=workers,
-                                    video=video, text_encoder="none"))
+    summary = convert(
+        ConvertConfig(
+            raw_root=raw, output_root=out, repo_id="bench/armdog", workers=workers, video=video, text_encoder="none"
+        )
+    )
     return time.perf_counter() - start, summary.frames
 
 
@@ -116,8 +136,32 @@ def peak_memory(tmp: Path, minutes: float, shape: tuple[int, int], video: VideoO
     start = time.perf_counter()
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     frames, rss_kb = (int(v) for v in res.stdout.strip().splitlines()[-1].split())
-    return {"minutes": minutes, "frames": frames, "raw_file_mb": round(path.stat().st_size / 2**20, 1),
-            "peak_rss_mb": round(rss_kb / 1024, 1), "seconds": round(time.perf_counter() - start, 1)}
+    return {
+        "minutes": minutes,
+        "frames": frames,
+        "raw_file_mb": round(path.stat().st_size / 2**20, 1),
+        "peak_rss_mb": round(rss_kb / 1024, 1),
+        "seconds": round(time.perf_counter() - start, 1),
+    }
+
+
+def measure(raw: Path, tmp: Path, frames: dict, video: VideoOptions, fps: int) -> dict:
+    """Floor and conversion with 1 and 2 workers for one encoder setting."""
+    floor1, n = floor_seconds(frames, video, fps, 1, tmp)
+    floor2, _ = floor_seconds(frames, video, fps, 2, tmp)
+    conv1, converted = conversion_seconds(raw, tmp / "out1", video, 1)
+    conv2, _ = conversion_seconds(raw, tmp / "out2", video, 2)
+    assert converted == n, (converted, n)
+    return {
+        "floor_fps_1proc": round(n / floor1, 1),
+        "floor_fps_2proc": round(n / floor2, 1),
+        "conversion_fps_1worker": round(n / conv1, 1),
+        "conversion_fps_2workers": round(n / conv2, 1),
+        "ratio_to_floor_1worker": round(conv1 / floor1, 3),
+        "ratio_to_floor_2workers": round(conv2 / floor2, 3),
+        "speedup_1_to_2_workers": round(conv1 / conv2, 3),
+        "floor_speedup_1_to_2_processes": round(floor1 / floor2, 3),
+    }
 
 
 def main() -> None:
@@ -127,35 +171,43 @@ def main() -> None:
     p.add_argument("--shape", default="240x320", help="camera HxW")
     p.add_argument("--vcodec", default="libsvtav1")
     p.add_argument("--preset", default=None)
+    p.add_argument(
+        "--encoder-threads",
+        default="default,1",
+        help="comma-separated encoder threads per worker to measure; 'default' leaves the codec's choice",
+    )
     p.add_argument("--long-minutes", type=float, default=10.0, help="0 skips the memory measurement")
     args = p.parse_args()
     shape = tuple(int(v) for v in args.shape.split("x"))
     preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
-    video = VideoOptions(vcodec=args.vcodec, preset=preset)
+    settings = [None if v.strip() == "default" else int(v) for v in args.encoder_threads.split(",") if v.strip()]
     fps = 15
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         raw = tmp / "raw"
-        write_synthetic_corpus(raw, {"bench": ("move the box", args.episodes)}, seconds=args.seconds,
-                               camera_shape=shape)
+        write_synthetic_corpus(
+            raw, {"bench": ("move the box", args.episodes)}, seconds=args.seconds, camera_shape=shape
+        )
         paths = find_raw_files(raw)
-        floor1, n = floor_seconds(paths, video, fps, 1, tmp)
-        floor2, _ = floor_seconds(paths, video, fps, 2, tmp)
-        conv1, frames = conversion_seconds(raw, tmp / "out1", video, 1)
-        conv2, _ = conversion_seconds(raw, tmp / "out2", video, 2)
-        assert frames == n
+        frames = {p: aligned_frames(p, fps) for p in paths}
         result = {
-            "setup": {"episodes": args.episodes, "seconds": args.seconds, "camera_shape": list(shape),
-                      "frames": n, "vcodec": args.vcodec, "preset": preset},
-            "floor_fps_1proc": round(n / floor1, 1),
-            "floor_fps_2proc": round(n / floor2, 1),
-            "conversion_fps_1worker": round(n / conv1, 1),
-            "conversion_fps_2workers": round(n / conv2, 1),
-            "ratio_to_floor_1worker": round(conv1 / floor1, 3),
-            "ratio_to_floor_2workers": round(conv2 / floor2, 3),
-            "speedup_1_to_2_workers": round(conv1 / conv2, 3),
+            "setup": {
+                "episodes": args.episodes,
+                "seconds": args.seconds,
+                "camera_shape": list(shape),
+                "frames": sum(len(f) for f in frames.values()),
+                "vcodec": args.vcodec,
+                "preset": preset,
+                "cpu_count": os.cpu_count(),
+            },
         }
+        for threads in settings:
+            video = VideoOptions(vcodec=args.vcodec, preset=preset, encoder_threads=threads)
+            name = "encoder_threads_default" if threads is None else f"encoder_threads_{threads}"
+            result[name] = measure(raw, tmp, frames, video, fps)
+        del frames
         if args.long_minutes > 0:
+            video = VideoOptions(vcodec=args.vcodec, preset=preset, encoder_threads=settings[0] if settings else None)
             result["long_episode"] = peak_memory(tmp, args.long_minutes, shape, video)
         print(json.dumps(result, indent=1))
 

@@ -60,7 +60,9 @@ def main() -> None:
         },
         repeats=args.repeats,
     )
-    samples = [{k: (v[i : i + 1] if torch.is_tensor(v) else v[i : i + 1]) for k, v in many.items()} for i in range(args.batch)]
+    samples = [
+        {k: (v[i : i + 1] if torch.is_tensor(v) else v[i : i + 1]) for k, v in many.items()} for i in range(args.batch)
+    ]
     throughput = interleaved_medians(
         {
             "fastwam_loop": lambda: fastwam.predict_action_chunk(many),

@@ -69,24 +69,41 @@ def main() -> None:
     runs: dict[int, list[dict]] = {1: [], 2: []}
     for stage in (1, 2, 1, 2):
         out = subprocess.run(
-            [sys.executable, __file__, "--worker-stage", str(stage), "--preset", args.preset,
-             "--steps", str(args.steps), "--batch", str(args.batch)],
-            capture_output=True, text=True, check=True,
+            [
+                sys.executable,
+                __file__,
+                "--worker-stage",
+                str(stage),
+                "--preset",
+                args.preset,
+                "--steps",
+                str(args.steps),
+                "--batch",
+                str(args.batch),
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
         )
         runs[stage].append(json.loads(out.stdout.strip().splitlines()[-1]))
     best = {stage: min(r, key=lambda x: x["step_s"]) for stage, r in runs.items()}
     step = {s: statistics.median(x["step_s"] for x in r) for s, r in runs.items()}
     peak = {s: statistics.median(x["peak_rss_mb"] for x in r) for s, r in runs.items()}
     increase = {s: statistics.median(x["training_rss_increase_mb"] for x in r) for s, r in runs.items()}
-    print(json.dumps({
-        "preset": args.preset,
-        "batch": args.batch,
-        "runs": runs,
-        "trainable_m": {s: best[s]["trainable_m"] for s in best},
-        "stage2_over_stage1_step_time": step[2] / step[1],
-        "stage2_over_stage1_peak_rss": peak[2] / peak[1],
-        "stage2_over_stage1_training_rss_increase": increase[2] / max(increase[1], 1e-9),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                "preset": args.preset,
+                "batch": args.batch,
+                "runs": runs,
+                "trainable_m": {s: best[s]["trainable_m"] for s in best},
+                "stage2_over_stage1_step_time": step[2] / step[1],
+                "stage2_over_stage1_peak_rss": peak[2] / peak[1],
+                "stage2_over_stage1_training_rss_increase": increase[2] / max(increase[1], 1e-9),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -53,30 +53,61 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--depth", action="store_true", help="also write depth videos of cameras that have depth")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in --output-root")
     p.add_argument("--shard", type=_shard, help="convert only shard i of n (i/n) and stop before merging")
-    p.add_argument("--merge-shards", type=Path, nargs="+", metavar="SHARD_ROOT",
-                   help="merge shard outputs into --output-root instead of converting")
+    p.add_argument(
+        "--merge-shards",
+        type=Path,
+        nargs="+",
+        metavar="SHARD_ROOT",
+        help="merge shard outputs into --output-root instead of converting",
+    )
     p.add_argument("--push-to-hub", action="store_true", help="upload the finished dataset to the Hub")
     p.add_argument("--text-encoder", default="tiny", help="task embedding preset, or 'none' (default tiny)")
     p.add_argument("--license", default="cc-by-4.0", help="license id written into the dataset card")
     p.add_argument("--keep-parts", action="store_true", help="keep the per-episode parts after merging")
     t = p.add_argument_group("repair and quarantine thresholds")
-    t.add_argument("--max-gap-s", type=float, default=DEFAULTS.max_gap_s,
-                   help=f"longest stream gap repaired, longer is quarantined as dropout (default {DEFAULTS.max_gap_s})")
-    t.add_argument("--gap-factor", type=float, default=DEFAULTS.gap_factor,
-                   help=f"an interval over this many median periods is a gap (default {DEFAULTS.gap_factor})")
-    t.add_argument("--max-nonfinite-s", type=float, default=DEFAULTS.max_nonfinite_s,
-                   help=f"longest NaN/Inf burst repaired (default {DEFAULTS.max_nonfinite_s})")
-    t.add_argument("--max-staleness-s", type=float, default=DEFAULTS.max_staleness_s,
-                   help=f"oldest camera frame allowed at a grid time (default {DEFAULTS.max_staleness_s})")
-    t.add_argument("--min-seconds", type=float, default=DEFAULTS.min_seconds,
-                   help=f"shortest aligned episode kept (default {DEFAULTS.min_seconds})")
-    t.add_argument("--no-frozen-check", action="store_true",
-                   help="keep byte-identical consecutive samples of real sensors instead of dropping them")
+    t.add_argument(
+        "--max-gap-s",
+        type=float,
+        default=DEFAULTS.max_gap_s,
+        help=f"longest stream gap repaired, longer is quarantined as dropout (default {DEFAULTS.max_gap_s})",
+    )
+    t.add_argument(
+        "--gap-factor",
+        type=float,
+        default=DEFAULTS.gap_factor,
+        help=f"an interval over this many median periods is a gap (default {DEFAULTS.gap_factor})",
+    )
+    t.add_argument(
+        "--max-nonfinite-s",
+        type=float,
+        default=DEFAULTS.max_nonfinite_s,
+        help=f"longest NaN/Inf burst repaired (default {DEFAULTS.max_nonfinite_s})",
+    )
+    t.add_argument(
+        "--max-staleness-s",
+        type=float,
+        default=DEFAULTS.max_staleness_s,
+        help=f"oldest camera frame allowed at a grid time (default {DEFAULTS.max_staleness_s})",
+    )
+    t.add_argument(
+        "--min-seconds",
+        type=float,
+        default=DEFAULTS.min_seconds,
+        help=f"shortest aligned episode kept (default {DEFAULTS.min_seconds})",
+    )
+    t.add_argument(
+        "--no-frozen-check",
+        action="store_true",
+        help="keep byte-identical consecutive samples of real sensors instead of dropping them",
+    )
     v = p.add_argument_group("video encoding")
     v.add_argument("--vcodec", default="libsvtav1", help="video codec (default libsvtav1, LeRobot's default)")
     v.add_argument("--crf", type=int, help="codec quality (default: LeRobot's)")
     v.add_argument("--preset", help="codec speed preset, e.g. ultrafast for h264 (default: LeRobot's)")
     v.add_argument("--gop", type=int, help="keyframe interval (default: LeRobot's)")
+    v.add_argument(
+        "--encoder-threads", type=int, help="encoder threads per worker (default: the codec's choice, all cores)"
+    )
     return p
 
 
@@ -86,13 +117,30 @@ def config_from_args(args: argparse.Namespace):
 
     preset = int(args.preset) if args.preset is not None and args.preset.isdigit() else args.preset
     return ConvertConfig(
-        raw_root=args.raw_root, output_root=args.output_root, repo_id=args.repo_id, fps=args.fps,
-        workers=args.workers, splits=args.splits, image_size=args.image_size, depth=args.depth, resume=args.resume,
-        shard=args.shard, text_encoder=args.text_encoder, license=args.license, keep_parts=args.keep_parts,
-        thresholds=Thresholds(max_gap_s=args.max_gap_s, gap_factor=args.gap_factor,
-                              max_nonfinite_s=args.max_nonfinite_s, max_staleness_s=args.max_staleness_s,
-                              min_seconds=args.min_seconds, frozen_check=not args.no_frozen_check),
-        video=VideoOptions(vcodec=args.vcodec, crf=args.crf, preset=preset, gop=args.gop),
+        raw_root=args.raw_root,
+        output_root=args.output_root,
+        repo_id=args.repo_id,
+        fps=args.fps,
+        workers=args.workers,
+        splits=args.splits,
+        image_size=args.image_size,
+        depth=args.depth,
+        resume=args.resume,
+        shard=args.shard,
+        text_encoder=args.text_encoder,
+        license=args.license,
+        keep_parts=args.keep_parts,
+        thresholds=Thresholds(
+            max_gap_s=args.max_gap_s,
+            gap_factor=args.gap_factor,
+            max_nonfinite_s=args.max_nonfinite_s,
+            max_staleness_s=args.max_staleness_s,
+            min_seconds=args.min_seconds,
+            frozen_check=not args.no_frozen_check,
+        ),
+        video=VideoOptions(
+            vcodec=args.vcodec, crf=args.crf, preset=preset, gop=args.gop, encoder_threads=args.encoder_threads
+        ),
     )
 
 
@@ -118,8 +166,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     state = "merged into" if summary.merged else "converted as a shard in"
-    print(f"{summary.converted} of {summary.inputs} episodes {state} {args.output_root} ({summary.frames} frames, "
-          f"{summary.quarantined} quarantined, {summary.seconds:.1f} s).")
+    print(
+        f"{summary.converted} of {summary.inputs} episodes {state} {args.output_root} ({summary.frames} frames, "
+        f"{summary.quarantined} quarantined, {summary.seconds:.1f} s)."
+    )
     if not summary.ok:
         return 1
     if args.push_to_hub and summary.merged:

@@ -25,7 +25,7 @@ from tqdm import tqdm
 from . import __version__
 from .episode import RECORD_NAME, EpisodeOptions, convert_episode
 from .faults import Thresholds
-from .scan import ScanResult, majority_layout, mark_duplicates, part_key, scan_file
+from .scan import ScanResult, majority_layout, mark_duplicates, part_key, scan_file, sha256_or_none
 from .schema import Rejected, find_raw_files
 from .writer import VideoOptions
 
@@ -122,7 +122,7 @@ def _quiet_encoders() -> None:
 
 
 def _scan_task(raw_root: str, path: str, depth: bool) -> ScanResult:
-    return scan_file(Path(raw_root), Path(path), depth)
+    return scan_file(Path(raw_root), Path(path), depth, hash_accepted=False)
 
 
 def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOptions) -> tuple[str, dict]:
@@ -135,10 +135,15 @@ def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOp
         )
         return "ok", record
     except Rejected as rej:
-        return "rejected", quarantine_record(scan.source, rej.reason, rej.detail, scan.sha256)
+        return "rejected", quarantine_record(scan.source, rej.reason, rej.detail, _sha256(raw_root, scan))
     except Exception as exc:  # bad bytes deep inside a file surface as arbitrary library errors
         detail = f"conversion failed ({type(exc).__name__}: {exc})."
-        return "rejected", quarantine_record(scan.source, "unreadable", detail, scan.sha256)
+        return "rejected", quarantine_record(scan.source, "unreadable", detail, _sha256(raw_root, scan))
+
+
+def _sha256(raw_root: str | Path, scan: ScanResult) -> str | None:
+    """The scan's sha256, or the file's now (the scan hashes only the files it rejects)."""
+    return scan.sha256 if scan.sha256 is not None else sha256_or_none(Path(raw_root) / scan.source)
 
 
 def quarantine_record(
@@ -246,7 +251,8 @@ def convert(config: ConvertConfig) -> Summary:
             if (work / "parts" / key / RECORD_NAME).exists() or (work / "quarantine" / f"{key}.json").exists():
                 continue
             if scan.reason is not None:
-                record = quarantine_record(scan.source, scan.reason, scan.detail, scan.sha256, scan.duplicate_of)
+                sha256 = _sha256(config.raw_root, scan)
+                record = quarantine_record(scan.source, scan.reason, scan.detail, sha256, scan.duplicate_of)
                 _save_quarantine(work, record)
                 continue
             todo.append(scan)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,8 +26,18 @@ from .align import (
 )
 from .faults import CleanStream, Thresholds, clean_stream, frozen_samples
 from .frames import FrameReader, repeated_frames
-from .schema import RawEpisode, Rejected, read_episode
-from .writer import DIM, EXTRA_FEATURES, VideoOptions, build_features, create_part, depth_key, extra_keys, image_key
+from .schema import RawEpisode, Rejected, file_sha256, read_episode
+from .writer import (
+    DIM,
+    EXTRA_FEATURES,
+    VideoOptions,
+    build_features,
+    create_part,
+    depth_key,
+    extra_keys,
+    image_key,
+    plain_table_embedding,
+)
 
 RECORD_NAME = "armdog_record.json"
 FROZEN_CHECKED = ("arm", "legs", "imu")  # multi-channel noisy sensors; grippers and base estimates may sit still
@@ -178,20 +189,47 @@ def align_episode(episode: RawEpisode, options: EpisodeOptions) -> tuple[np.ndar
     return grid, arrays, frame_idx, {"streams": stats, **timing}
 
 
+class _Hasher(threading.Thread):
+    """sha256 of a file computed beside the conversion (hashlib releases the GIL on large blocks)."""
+
+    def __init__(self, path: Path):
+        super().__init__(daemon=True)
+        self.path = path
+        self.digest: str | None = None
+        self.error: OSError | None = None
+
+    def run(self) -> None:
+        try:
+            self.digest = file_sha256(self.path)
+        except OSError as exc:
+            self.error = exc
+
+    def result(self) -> str:
+        self.join()
+        if self.error is not None:
+            raise Rejected("unreadable", f"cannot read the file ({self.error}).")
+        return self.digest
+
+
 def convert_episode(
     path: Path,
     source: str,
     part_root: Path,
     options: EpisodeOptions,
-    sha256: str,
+    sha256: str | None,
     fingerprint: str,
     on_frame: Callable[[], None] | None = None,
 ) -> dict:
     """Convert one raw file into a one-episode LeRobotDataset at `part_root` and return its record.
 
     `source` is the path relative to the raw root. Any partial output is removed when the
-    episode is rejected or the conversion fails.
+    episode is rejected or the conversion fails. With `sha256=None` the file is hashed in a
+    background thread while the episode is written.
     """
+    hasher = None
+    if sha256 is None:
+        hasher = _Hasher(path)
+        hasher.start()
     episode = read_episode(path)
     try:
         grid, arrays, frame_idx, stats = align_episode(episode, options)
@@ -205,7 +243,9 @@ def convert_episode(
         }
         if part_root.exists():
             shutil.rmtree(part_root)
-        dataset = create_part(part_root, options.repo_id, options.fps, features, layout["robot_type"], options.video)
+        dataset = create_part(
+            part_root, options.repo_id, options.fps, features, layout["robot_type"], options.video, len(grid)
+        )
         try:
             for k in range(len(grid)):
                 frame = {key: arrays[key][k] for key in arrays}
@@ -217,7 +257,8 @@ def convert_episode(
                 dataset.add_frame(frame)
                 if on_frame is not None:
                     on_frame()
-            dataset.save_episode()
+            with plain_table_embedding():
+                dataset.save_episode()
         finally:
             dataset.finalize()
     except BaseException:
@@ -227,6 +268,12 @@ def convert_episode(
     finally:
         episode.close()
 
+    if hasher is not None:
+        try:
+            sha256 = hasher.result()
+        except Rejected:
+            shutil.rmtree(part_root, ignore_errors=True)
+            raise
     task_folder = Path(source).parts[0] if len(Path(source).parts) > 1 else ""
     record = {
         "episode_index": None,  # assigned when parts are merged, in source order

@@ -1,7 +1,8 @@
 """Camera frame access: JPEG decoding, colour order, resizing and block-wise sequential reads.
 
-Frames are read in small blocks of consecutive indices, so memory stays bounded by the block
-size whatever the episode length.
+Frames are read one at a time when the dataset stores one frame per chunk (or is contiguous),
+else in small blocks of consecutive indices, so memory stays bounded by the block size
+whatever the episode length and only the frames the grid shows are read from one-frame chunks.
 """
 
 from __future__ import annotations
@@ -38,9 +39,11 @@ class FrameReader:
         self._start = -1
         self._block: list[np.ndarray] | np.ndarray | None = None
         self._last = (-1, None)
+        chunks = self.ds.chunks
+        self._per_frame = chunks is None or chunks[0] == 1
 
     def _load(self, i: int) -> None:
-        stop = min(i + BLOCK, self.ds.shape[0])
+        stop = min(i + (1 if self._per_frame else BLOCK), self.ds.shape[0])
         try:
             self._block = self.ds[i:stop]
         except Exception as exc:  # truncated chunk data fails only when read

@@ -8,6 +8,7 @@ written.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import shutil
@@ -94,12 +95,13 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         tmp = out / WORK_DIR / "merged"
         if tmp.exists():
             shutil.rmtree(tmp)
-        aggregate_datasets(
-            repo_ids=[config.repo_id] * len(kept),
-            aggr_repo_id=config.repo_id,
-            roots=[root for _, root in kept],
-            aggr_root=tmp,
-        )
+        with in_memory_episode_metadata():
+            aggregate_datasets(
+                repo_ids=[config.repo_id] * len(kept),
+                aggr_repo_id=config.repo_id,
+                roots=[root for _, root in kept],
+                aggr_root=tmp,
+            )
         for name in ("data", "videos", "meta"):
             if (out / name).exists():
                 shutil.rmtree(out / name)
@@ -152,6 +154,40 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         for root in shard_roots:
             shutil.rmtree(root / WORK_DIR, ignore_errors=True)
     return summary
+
+
+@contextlib.contextmanager
+def in_memory_episode_metadata():
+    """Within the block, LeRobot loads a dataset's episode metadata straight into memory.
+
+    `aggregate_datasets` opens every part's metadata; LeRobot's `load_episodes` goes through
+    `datasets.Dataset.from_parquet`, which converts each part's one-row episodes file into an
+    Arrow cache on disk first. A part's episode table is a few kilobytes, so reading it with
+    pyarrow gives the same `datasets.Dataset` (same columns, same features, `stats/*`
+    columns left out as LeRobot does) without the cache.
+    """
+    import datasets
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+    from lerobot.datasets import dataset_metadata
+    from lerobot.datasets.utils import EPISODES_DIR
+
+    original = dataset_metadata.load_episodes
+
+    def load_episodes(local_dir: Path) -> datasets.Dataset:
+        paths = sorted((Path(local_dir) / EPISODES_DIR).glob("*/*.parquet"))
+        if not paths:
+            return original(local_dir)  # LeRobot's own error
+        tables = [pq.read_table(p) for p in paths]
+        table = tables[0] if len(tables) == 1 else pa.concat_tables(tables, promote_options="default")
+        table = table.select([name for name in table.column_names if not name.startswith("stats/")])
+        return datasets.Dataset(datasets.table.InMemoryTable(table))
+
+    dataset_metadata.load_episodes = load_episodes
+    try:
+        yield
+    finally:
+        dataset_metadata.load_episodes = original
 
 
 def _check_accounting(inputs: set[str], records: list[dict], quarantine: list[dict]) -> None:

@@ -34,12 +34,21 @@ def part_key(source: str) -> str:
     return hashlib.sha1(source.encode()).hexdigest()[:16]
 
 
-def scan_file(raw_root: Path, path: Path, with_depth: bool) -> ScanResult:
-    """Hash and validate one file; never raises for bad input."""
+def scan_file(raw_root: Path, path: Path, with_depth: bool, hash_accepted: bool = True) -> ScanResult:
+    """Hash and validate one file; never raises for bad input.
+
+    With `hash_accepted=False` only rejected files are hashed here; the sha256 of a file that
+    passes is left to the conversion, which computes it while the episode is encoded (the
+    bytes are read once more either way, but no longer before any episode starts).
+    """
     source = path.relative_to(raw_root).as_posix()
     result = ScanResult(source)
     try:
-        result.sha256 = file_sha256(path)
+        if hash_accepted:
+            result.sha256 = file_sha256(path)
+        else:
+            with open(path, "rb") as fh:
+                fh.read(1)
     except OSError as exc:
         result.reason, result.detail = "unreadable", f"cannot read the file ({exc})."
         return result
@@ -47,6 +56,8 @@ def scan_file(raw_root: Path, path: Path, with_depth: bool) -> ScanResult:
         episode = read_episode(path)
     except Rejected as rej:
         result.reason, result.detail = rej.reason, rej.detail
+        if result.sha256 is None:
+            result.sha256 = sha256_or_none(path)
         return result
     try:
         result.fingerprint = recording_fingerprint(episode)
@@ -55,6 +66,13 @@ def scan_file(raw_root: Path, path: Path, with_depth: bool) -> ScanResult:
     finally:
         episode.close()
     return result
+
+
+def sha256_or_none(path: Path) -> str | None:
+    try:
+        return file_sha256(path)
+    except OSError:
+        return None
 
 
 def mark_duplicates(results: list[ScanResult], seen: dict[str, str] | None = None) -> None:
