@@ -98,29 +98,29 @@ def build_tiny_text_encoder(dtype: torch.dtype, device: str) -> WanTextEncoder:
 
 
 def build_vae(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanVideoVAE38:
-    """The frozen VAE: `tiny`, or Wan2.2's from `model_id` (a Hub id or a local copy with a `vae/` folder)."""
+    """The frozen VAE: `tiny`, or `pretrained` from `model_id` (a Hub id or a local copy with a `vae/` folder)."""
     if kind == "tiny":
         return build_tiny_vae(dtype, device)
-    if kind == "wan2.2":
+    if kind == "pretrained":
         from diffusers import AutoencoderKLWan
 
         # LeRobot's `load_pretrained_wan_vae` always reads the Hub repo; this also accepts a local copy.
         vae = AutoencoderKLWan.from_pretrained(model_id, subfolder="vae", torch_dtype=dtype)
         return WanVideoVAE38(dtype=dtype, device=device, pretrained=vae)
-    raise ValueError(f"Unknown VAE kind {kind!r}; expected 'tiny' or 'wan2.2'.")
+    raise ValueError(f"Unknown `vae_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
 
 
 def build_text_encoder(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanTextEncoder:
     if kind == "tiny":
         return build_tiny_text_encoder(dtype, device)
-    if kind == "umt5-xxl":
+    if kind == "pretrained":
         return load_pretrained_wan_text_encoder(model_id=model_id, torch_dtype=dtype, device=device)
-    raise ValueError(f"Unknown text encoder kind {kind!r}; expected 'tiny' or 'umt5-xxl'.")
+    raise ValueError(f"Unknown `text_encoder_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
 
 
 def build_tokenizer(kind: str, model_id: str, max_len: int):
     if kind == "tiny":
         return ByteTokenizer(seq_len=max_len)
-    if kind == "umt5-xxl":
+    if kind == "pretrained":
         return build_wan_tokenizer(model_id=model_id, tokenizer_max_len=max_len)
-    raise ValueError(f"Unknown text encoder kind {kind!r}; expected 'tiny' or 'umt5-xxl'.")
+    raise ValueError(f"Unknown `text_encoder_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
