@@ -56,7 +56,7 @@ def parameter_table(preset: str = "paper", **config_overrides) -> dict[str, floa
         proprio = (
             0 if config.proprio_dim is None else (config.proprio_dim + 1) * int(config.video_dit_config["text_dim"])
         )
-        vae_arch = WAN22_VAE_ARCHITECTURE if config.vae_kind == "wan2.2" else TINY_VAE_ARCHITECTURE
+        vae_arch = WAN22_VAE_ARCHITECTURE if config.vae_kind == "pretrained" else TINY_VAE_ARCHITECTURE
         vae = _count(AutoencoderKLWan(**vae_arch))
         paths = DecowamPaths(
             config,

@@ -22,9 +22,10 @@ from lerobot.policies.fastwam.configuration_fastwam import (
 class Preset:
     """Sizes and frozen-part recipes of one backbone preset.
 
-    `vae` and `text_encoder` name how the frozen parts are built: `"wan2.2"` /
-    `"umt5-xxl"` load the real pretrained weights from the Hub (or a local path),
-    `"tiny"` builds small, seeded, randomly initialised parts offline.
+    `vae` and `text_encoder` name how the frozen parts are built: `"pretrained"`
+    loads weights from `vae_model_id` / `text_encoder_model_id` (a Hub id or a local
+    copy: Wan2.2's VAE and UMT5-XXL for `paper`, or a VAE fitted with
+    `decowam-fit-vae`), `"tiny"` builds small, seeded, randomly initialised parts offline.
     """
 
     name: str
@@ -49,8 +50,8 @@ def _paper(action_dim: int) -> Preset:
         video_dit=default_video_dit_config(action_dim),
         action_dit=default_action_dit_config(action_dim),
         image_size=(320, 384),
-        vae="wan2.2",
-        text_encoder="umt5-xxl",
+        vae="pretrained",
+        text_encoder="pretrained",
         tokenizer_max_len=128,
         prompt_template=PAPER_PROMPT,
         torch_dtype="bfloat16",

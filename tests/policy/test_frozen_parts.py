@@ -47,8 +47,22 @@ def test_paper_loaders_read_a_local_copy_in_the_hub_layout(tmp_path):
     tiny_vae.vae.save_pretrained(tmp_path / "vae")
     tiny_text = build_tiny_text_encoder(torch.float32, "cpu")
     tiny_text.model.save_pretrained(tmp_path / "text_encoder")
-    vae = build_vae("wan2.2", str(tmp_path), torch.float32, "cpu")
-    text = build_text_encoder("umt5-xxl", str(tmp_path), torch.float32, "cpu")
+    vae = build_vae("pretrained", str(tmp_path), torch.float32, "cpu")
+    text = build_text_encoder("pretrained", str(tmp_path), torch.float32, "cpu")
     for loaded, original in ((vae, tiny_vae), (text, tiny_text)):
         for key, value in original.state_dict().items():
             assert torch.equal(loaded.state_dict()[key], value), key
+
+
+def test_fitted_tiny_vae_reconstructs_better_and_loads_with_standardized_latents(toy_dataset, tmp_path):
+    from lerobot_decowam.backbone.fit_vae import dataset_clips, fit_tiny_vae, save_fitted_vae
+
+    clips = dataset_clips(toy_dataset, "local/toy", (64, 64), frames=5, stride=3)
+    assert clips.shape[1:] == (3, 5, 64, 64) and clips.min() >= -1.0 and clips.max() <= 1.0
+    vae, losses = fit_tiny_vae(clips, steps=6, batch_size=2, lr=3e-3)
+    assert sum(losses[-2:]) < sum(losses[:2])
+    save_fitted_vae(vae, clips, tmp_path)
+    loaded = build_vae("pretrained", str(tmp_path), torch.float32, "cpu")
+    with torch.no_grad():
+        latents = loaded.encode(clips[:16])
+    assert abs(latents.mean().item()) < 0.2 and 0.7 < latents.std().item() < 1.3
