@@ -3,12 +3,13 @@
 1. write a small raw ARMDOG corpus (synthetic, schema version 1) with a training
    task folder and a held-out `box_val__*` folder;
 2. convert it with the ARMDOG converter (splits manifest, integrity records, task embeddings);
+   fit the tiny preset's VAE to the frames, so predicted frames decode to images;
 3. train Stage 1 (the whole tiny FastWAM backbone) and then Stage 2 (frozen backbone,
    four paths, the converter's precomputed task contexts) through LeRobot's own `lerobot-train`;
 4. replay both checkpoints open-loop on the held-out split and print the
    predicted-action error, with a plot of an action chunk and of the predicted frames.
 
-    python examples/demo.py [--output outputs/demo] [--stage1-steps 300] [--stage2-steps 300]
+    python examples/demo.py [--output outputs/demo] [--vae-steps 500] [--stage1-steps 300] [--stage2-steps 300]
 """
 
 from __future__ import annotations
@@ -68,6 +69,16 @@ def convert_corpus(raw: Path, dataset: Path, splits_file: Path) -> dict:
     return json.loads((dataset / "meta" / "armdog" / "splits.json").read_text())
 
 
+def fit_vae(dataset: Path, output: Path, steps: int) -> Path:
+    from lerobot_decowam.backbone.fit_vae import dataset_clips, fit_tiny_vae, save_fitted_vae
+
+    clips = dataset_clips(dataset, REPO_ID, (64, 64), frames=9, stride=6)
+    vae, losses = fit_tiny_vae(clips, steps=steps, lr=3e-3)
+    final = sum(losses[-20:]) / len(losses[-20:])
+    print(f"   VAE reconstruction MSE {losses[0]:.3f} -> {final:.3f} on {len(clips)} clips")
+    return save_fitted_vae(vae, clips, output)
+
+
 def lerobot_train(dataset: Path, output: Path, episodes: list[int], steps: int, *extra: str) -> Path:
     command = [
         sys.executable,
@@ -101,6 +112,7 @@ def main() -> None:
     parser.add_argument("--output", type=Path, default=Path("outputs/demo"))
     parser.add_argument("--episodes-per-folder", type=int, default=4)
     parser.add_argument("--seconds", type=float, default=8.0)
+    parser.add_argument("--vae-steps", type=int, default=500)
     parser.add_argument("--stage1-steps", type=int, default=300)
     parser.add_argument("--stage2-steps", type=int, default=300)
     parser.add_argument("--replay-samples", type=int, default=16)
@@ -112,20 +124,24 @@ def main() -> None:
 
     print("1/4 writing raw ARMDOG episodes")
     write_raw_corpus(out / "raw", args.episodes_per_folder, args.seconds)
-    print("2/4 converting to a LeRobotDataset")
+    print("2/4 converting to a LeRobotDataset, fitting the tiny VAE to its frames")
     dataset = out / "dataset"
     splits = convert_corpus(out / "raw", dataset, out / "splits.yaml")
     train_episodes = splits["splits"]["train"]["episode_indices"]
     val_episodes = splits["splits"]["box_val"]["episode_indices"]
     print(f"   train episodes {train_episodes}, held-out box_val episodes {val_episodes}")
 
+    vae = fit_vae(dataset, out / "tiny_vae", args.vae_steps)
+    frozen_vae = ["--policy.vae_kind=pretrained", f"--policy.vae_model_id={vae}"]
+
     print("3/4 training Stage 1 then Stage 2 with lerobot-train")
-    stage1 = lerobot_train(dataset, out / "stage1", train_episodes, args.stage1_steps)
+    stage1 = lerobot_train(dataset, out / "stage1", train_episodes, args.stage1_steps, *frozen_vae)
     stage2 = lerobot_train(
         dataset,
         out / "stage2",
         train_episodes,
         args.stage2_steps,
+        *frozen_vae,
         "--policy.stage=2",
         f"--policy.backbone_path={stage1}",
         # The converter's per-task text contexts: Stage 2 loads no text encoder at all.

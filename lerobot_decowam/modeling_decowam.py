@@ -69,6 +69,8 @@ class DecowamPolicy(FastWAMPolicy):
     # ---- construction -------------------------------------------------------------------------
 
     def _build_core_model(self, config: DecowamConfig) -> DecowamWorldModel:
+        # Check a Stage-2 backbone's config before building anything, so a mismatch fails fast.
+        backbone_dir = self._check_backbone(config) if config.stage == 2 and not config.backbone_embedded else None
         dtype = _dtype_from_name(config.torch_dtype)
         device = config.device
         video_expert = WanVideoDiT(**config.video_dit_config).to(device=device, dtype=dtype)
@@ -111,14 +113,20 @@ class DecowamPolicy(FastWAMPolicy):
             loss_lambda_video=float(config.loss["lambda_video"]),
             loss_lambda_action=float(config.loss["lambda_action"]),
         )
-        if config.stage == 2 and not config.backbone_embedded:
-            self._load_backbone(model, config)
+        if backbone_dir is not None:
+            self._load_backbone(model, backbone_dir, config)
         return model
 
-    def _load_backbone(self, model: DecowamWorldModel, config: DecowamConfig) -> None:
-        """Load and verify the Stage-1 backbone named by `config.backbone_path`."""
-        backbone_dir, revision = resolve_backbone_dir(config.backbone_path, config.backbone_revision)
+    @staticmethod
+    def _check_backbone(config: DecowamConfig) -> Path:
+        """Resolve `config.backbone_path` (recording its revision) and check its architecture."""
+        backbone_dir, config.backbone_revision = resolve_backbone_dir(config.backbone_path, config.backbone_revision)
         check_architecture(read_backbone_config(backbone_dir), config)
+        return backbone_dir
+
+    @staticmethod
+    def _load_backbone(model: DecowamWorldModel, backbone_dir: Path, config: DecowamConfig) -> None:
+        """Load the Stage-1 backbone weights into `model`, verifying their sha256 against the config's."""
         digest = file_sha256(backbone_dir / WEIGHTS_FILE)
         if config.backbone_sha256 is not None and digest != config.backbone_sha256:
             raise ValueError(
@@ -127,7 +135,6 @@ class DecowamPolicy(FastWAMPolicy):
             )
         load_backbone_into(model, read_backbone_weights(backbone_dir))
         config.backbone_sha256 = digest
-        config.backbone_revision = revision
         logger.info("DECOWAM Stage 2: loaded backbone %s (sha256 %s).", config.backbone_path, digest[:12])
 
     def _freeze_backbone(self) -> None:

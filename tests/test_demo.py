@@ -16,6 +16,8 @@ def test_demo_runs_end_to_end(tmp_path):
     args = [
         "--output",
         str(out),
+        "--vae-steps",
+        "2",
         "--stage1-steps",
         "3",
         "--stage2-steps",

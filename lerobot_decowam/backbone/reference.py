@@ -19,6 +19,8 @@ CONFIG_FILE = "config.json"
 BACKBONE_TYPES = ("decowam", "fastwam")
 # Architecture fields a backbone must share with the Stage-2 config that loads it.
 ARCHITECTURE_FIELDS = ("action_dim", "proprio_dim", "video_dit_config", "action_dit_config")
+# The frozen parts a DECOWAM backbone was trained with; Stage 2 must see the same latents and contexts.
+FROZEN_PART_FIELDS = ("vae_kind", "vae_model_id", "text_encoder_kind", "text_encoder_model_id", "tokenizer_max_len")
 _EXPERT_KEYS = ("hidden_dim", "ffn_dim", "num_heads", "attn_head_dim", "num_layers", "text_dim", "in_dim", "patch_size")
 
 
@@ -78,6 +80,15 @@ def check_architecture(backbone_config: dict, config) -> None:
                     )
         elif theirs != ours:
             raise ValueError(f"Backbone has {name}={theirs}, but this config has {ours}.")
+    if backbone_config.get("type") != "decowam":
+        return
+    for name in FROZEN_PART_FIELDS:
+        theirs, ours = backbone_config.get(name), getattr(config, name)
+        if theirs != ours:
+            raise ValueError(
+                f"Backbone was trained with {name}={theirs!r}, but this config has {ours!r}; "
+                f"pass --policy.{name}={theirs} so Stage 2 sees the backbone's latents and contexts."
+            )
 
 
 def _normalize(value):

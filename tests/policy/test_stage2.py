@@ -80,6 +80,8 @@ def test_corrupt_and_incompatible_backbones_get_one_clear_error(stage1_dir, tmp_
         DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), preset="small", image_size=(64, 64)))
     with pytest.raises(FileNotFoundError, match="neither a local checkpoint directory nor a Hub id"):
         DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "missing" / "dir")))
+    with pytest.raises(ValueError, match="trained with vae_kind='tiny', but this config has 'pretrained'"):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir), vae_kind="pretrained"))
     no_config = tmp_path / "no_config"
     shutil.copytree(stage1_dir, no_config)
     (no_config / "config.json").unlink()
