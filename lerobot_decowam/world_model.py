@@ -231,7 +231,9 @@ class DecowamWorldModel(FastWAM):
         batch, channels, _, height, width = first_latents.shape
         latent_frames = (num_video_frames - 1) // int(self.vae.temporal_downsample_factor) + 1
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
-        video = self._noise((batch, channels, latent_frames, height, width), seed, rand_device)
+        # Its own stream: drawing it from `seed` too would repeat the action noise in its first values.
+        video_seed = None if seed is None else seed + 1
+        video = self._noise((batch, channels, latent_frames, height, width), video_seed, rand_device)
         video[:, :, :1] = first_latents
         video_steps = self._schedule(self.infer_video_scheduler, num_inference_steps, sigma_shift, video.dtype)
         action_steps = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
