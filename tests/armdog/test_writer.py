@@ -10,7 +10,8 @@ import pytest
 from lerobot.configs.video import DepthEncoderConfig
 from lerobot.datasets.compute_stats import get_feature_stats
 
-from lerobot_decowam.armdog.writer import EpisodeVideoEncoder, plain_table_embedding, uint8_image_stats
+from lerobot_decowam.armdog.video_encoder import EpisodeVideoEncoder, uint8_image_stats
+from lerobot_decowam.armdog.writer import plain_table_embedding
 
 from .conftest import FAST_VIDEO
 
