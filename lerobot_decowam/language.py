@@ -55,6 +55,18 @@ class TaskEmbeddingTable:
             masks[task] = tensors[f"mask.{index}"].bool()
         return cls(contexts, masks, info)
 
+    def save(self, directory: str | Path) -> Path:
+        """Write the table as `EMBEDDINGS_FILE` + `EMBEDDINGS_INFO` in `directory`; returns the tensor file."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        tensors = {}
+        for index, task in enumerate(self.info["tasks"]):
+            tensors[f"context.{index}"] = self.contexts[task].float().contiguous()
+            tensors[f"mask.{index}"] = self.masks[task].to(torch.uint8).contiguous()
+        save_file(tensors, str(directory / EMBEDDINGS_FILE))
+        (directory / EMBEDDINGS_INFO).write_text(json.dumps(self.info, indent=2) + "\n")
+        return directory / EMBEDDINGS_FILE
+
     def check_compatible(self, config) -> None:
         expected = {"encoder": encoder_name(config), "prompt_template": config.prompt_template}
         for key, value in expected.items():
@@ -130,14 +142,7 @@ def encode_tasks(tasks: Sequence[str], preset: str = "tiny") -> tuple[TaskEmbedd
 def write_task_embeddings(dataset_root: str | Path, tasks: Sequence[str], preset: str = "tiny") -> dict:
     """Write one precomputed context per task under `<dataset_root>/meta/armdog/`; returns the summary."""
     table, info = encode_tasks(tasks, preset)
-    out_dir = Path(dataset_root) / DATASET_EMBEDDINGS_DIR
-    out_dir.mkdir(parents=True, exist_ok=True)
-    tensors = {}
-    for index, task in enumerate(info["tasks"]):
-        tensors[f"context.{index}"] = table.contexts[task].float().contiguous()
-        tensors[f"mask.{index}"] = table.masks[task].to(torch.uint8).contiguous()
-    save_file(tensors, str(out_dir / EMBEDDINGS_FILE))
-    (out_dir / EMBEDDINGS_INFO).write_text(json.dumps(info, indent=2) + "\n")
+    table.save(Path(dataset_root) / DATASET_EMBEDDINGS_DIR)
     return {
         **{k: v for k, v in info.items() if k != "tasks"},
         "num_tasks": len(info["tasks"]),

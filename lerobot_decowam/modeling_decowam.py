@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import torch
+from lerobot.configs import PreTrainedConfig
 from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy, _dtype_from_name, batch_device
 from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
 from lerobot.utils.constants import OBS_STATE
@@ -26,13 +27,14 @@ from .backbone.reference import (
 )
 from .cameras import camera_video, current_frame
 from .configuration_decowam import DecowamConfig
-from .language import PromptContexts, TaskEmbeddingTable
+from .language import EMBEDDINGS_FILE, EMBEDDINGS_INFO, PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
 from .world_model import DecowamWorldModel
 
 logger = logging.getLogger(__name__)
 
 PATHS_PREFIX = "model.paths."
+HUB_KWARGS = ("force_download", "resume_download", "proxies", "token", "cache_dir", "local_files_only", "revision")
 CHECKPOINT_KIND_KEY = "decowam_checkpoint"
 # Training-only parts of the paths: a deployment checkpoint may leave them out.
 TRAINING_ONLY = (
@@ -48,6 +50,18 @@ TRAINING_ONLY = (
 
 def is_training_only(key: str) -> bool:
     return key.startswith(TRAINING_ONLY)
+
+
+def checkpoint_file(checkpoint: str | Path, name: str, hub_kwargs: dict) -> Path:
+    """The file `name` of a checkpoint directory, or downloaded from the checkpoint's Hub repo."""
+    local = Path(checkpoint) / name
+    if Path(checkpoint).is_dir():
+        if not local.exists():
+            raise FileNotFoundError(f"Checkpoint {checkpoint} has no {name}, which its config names.")
+        return local
+    from huggingface_hub import hf_hub_download
+
+    return Path(hf_hub_download(repo_id=str(checkpoint), filename=name, **hub_kwargs))
 
 
 class DecowamPolicy(FastWAMPolicy):
@@ -153,13 +167,34 @@ class DecowamPolicy(FastWAMPolicy):
         return self.config.stage == 2 and not self.config.backbone_embedded
 
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
-        if not self.saves_paths_only:
-            super()._save_pretrained(save_directory, state_dict=state_dict)
-            return
-        self.config._save_pretrained(save_directory)
+        table = self.prompt_contexts.table
+        configured = self.config.text_embeddings_path
+        if table is not None:
+            # Bundle the precomputed contexts; a relative path resolves against the checkpoint.
+            table.save(save_directory)
+            self.config.text_embeddings_path = EMBEDDINGS_FILE
+        try:
+            if not self.saves_paths_only:
+                super()._save_pretrained(save_directory, state_dict=state_dict)
+                return
+            self.config._save_pretrained(save_directory)
+        finally:
+            self.config.text_embeddings_path = configured
         state = state_dict if state_dict is not None else self.state_dict()
         paths = {k: v.detach().cpu().contiguous() for k, v in state.items() if k.startswith(PATHS_PREFIX)}
         save_file(paths, str(Path(save_directory) / WEIGHTS_FILE), metadata={CHECKPOINT_KIND_KEY: "paths"})
+
+    @classmethod
+    def from_pretrained(cls, pretrained_name_or_path: str | Path, *, config: DecowamConfig | None = None, **kwargs):
+        """LeRobot's `from_pretrained`, resolving bundled text contexts inside the checkpoint (local or Hub)."""
+        hub_kwargs = {k: kwargs[k] for k in HUB_KWARGS if k in kwargs}
+        if config is None:
+            config = PreTrainedConfig.from_pretrained(pretrained_name_or_path, **hub_kwargs)
+        bundled = config.text_embeddings_path
+        if bundled and not Path(bundled).is_absolute() and not Path(bundled).exists():
+            config.text_embeddings_path = str(checkpoint_file(pretrained_name_or_path, bundled, hub_kwargs))
+            checkpoint_file(pretrained_name_or_path, EMBEDDINGS_INFO, hub_kwargs)
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
 
     @classmethod
     def _load_as_safetensor(cls, model: DecowamPolicy, model_file: str, map_location: str, strict: bool):

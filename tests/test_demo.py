@@ -43,6 +43,7 @@ def test_demo_runs_end_to_end(tmp_path):
     for row in metrics.values():
         assert row["samples"] == 2 and row["a_mse"] > 0 and row["psnr"] is not None
     stage2 = json.loads((out / "stage2" / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
-    assert stage2["load_text_encoder"] is False and stage2["text_embeddings_path"] == str(out / "dataset")
+    assert stage2["load_text_encoder"] is False and stage2["text_embeddings_path"] == "text_embeddings.safetensors"
+    assert (out / "stage2" / "checkpoints" / "last" / "pretrained_model" / "text_embeddings.safetensors").exists()
     for picture in ("action_chunk.png", "predicted_frames.png"):
         assert (out / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import shutil
 
 import pytest
 import torch
@@ -169,6 +170,12 @@ def test_precomputed_task_embeddings_replace_the_text_encoder(stage1_dir, tmp_pa
     torch.testing.assert_close(without.predict_action_chunk(obs), with_encoder.predict_action_chunk(obs))
     with pytest.raises(KeyError, match="no precomputed text embedding"):
         without.predict_action_chunk({**obs, "task": ["an unseen task"] * BATCH})
+    # A checkpoint carries its table: it reloads after the dataset's copy is gone.
+    without.save_pretrained(tmp_path / "checkpoint")
+    shutil.rmtree(tmp_path / "meta")
+    reloaded = DecowamPolicy.from_pretrained(tmp_path / "checkpoint")
+    assert reloaded.model.text_encoder is None
+    torch.testing.assert_close(reloaded.predict_action_chunk(obs), with_encoder.predict_action_chunk(obs))
 
 
 def test_processor_passes_images_through_and_round_trips_actions():
