@@ -5,7 +5,8 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from .modeling_decowam import DecowamPolicy, is_training_only
+from .checkpoints import is_training_only
+from .modeling_decowam import DecowamPolicy
 
 PROCESSOR_GLOBS = ("policy_preprocessor*", "policy_postprocessor*")
 

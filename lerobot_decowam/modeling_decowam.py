@@ -11,8 +11,6 @@ from lerobot.configs import PreTrainedConfig
 from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy, _dtype_from_name, batch_device
 from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
 from lerobot.utils.constants import OBS_STATE
-from safetensors import safe_open
-from safetensors.torch import save_file
 from torch import Tensor
 
 from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_vae
@@ -26,42 +24,13 @@ from .backbone.reference import (
     resolve_backbone_dir,
 )
 from .cameras import camera_video, current_frame
+from .checkpoints import HUB_KWARGS, checkpoint_file, load_stage2_weights, save_paths_weights
 from .configuration_decowam import DecowamConfig
 from .language import EMBEDDINGS_FILE, EMBEDDINGS_INFO, PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
 from .world_model import DecowamWorldModel
 
 logger = logging.getLogger(__name__)
-
-PATHS_PREFIX = "model.paths."
-HUB_KWARGS = ("force_download", "resume_download", "proxies", "token", "cache_dir", "local_files_only", "revision")
-CHECKPOINT_KIND_KEY = "decowam_checkpoint"
-# Training-only parts of the paths: a deployment checkpoint may leave them out.
-TRAINING_ONLY = (
-    "model.paths.future.teacher.",
-    "model.paths.future.student_head.",
-    "model.paths.future.teacher_head.",
-    "model.paths.base_arm.base_head.",
-    "model.paths.base_arm.arm_head.",
-    "model.paths.base_arm.cross_base_head.",
-    "model.paths.base_arm.cross_arm_head.",
-)
-
-
-def is_training_only(key: str) -> bool:
-    return key.startswith(TRAINING_ONLY)
-
-
-def checkpoint_file(checkpoint: str | Path, name: str, hub_kwargs: dict) -> Path:
-    """The file `name` of a checkpoint directory, or downloaded from the checkpoint's Hub repo."""
-    local = Path(checkpoint) / name
-    if Path(checkpoint).is_dir():
-        if not local.exists():
-            raise FileNotFoundError(f"Checkpoint {checkpoint} has no {name}, which its config names.")
-        return local
-    from huggingface_hub import hf_hub_download
-
-    return Path(hf_hub_download(repo_id=str(checkpoint), filename=name, **hub_kwargs))
 
 
 class DecowamPolicy(FastWAMPolicy):
@@ -180,9 +149,7 @@ class DecowamPolicy(FastWAMPolicy):
             self.config._save_pretrained(save_directory)
         finally:
             self.config.text_embeddings_path = configured
-        state = state_dict if state_dict is not None else self.state_dict()
-        paths = {k: v.detach().cpu().contiguous() for k, v in state.items() if k.startswith(PATHS_PREFIX)}
-        save_file(paths, str(Path(save_directory) / WEIGHTS_FILE), metadata={CHECKPOINT_KIND_KEY: "paths"})
+        save_paths_weights(state_dict if state_dict is not None else self.state_dict(), save_directory)
 
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path: str | Path, *, config: DecowamConfig | None = None, **kwargs):
@@ -201,27 +168,7 @@ class DecowamPolicy(FastWAMPolicy):
         # Stage 1 keeps FastWAM's shape-aware loader (cross-embodiment init from a FastWAM base).
         if model.config.stage == 1:
             return super()._load_as_safetensor(model, model_file, map_location, strict)
-        try:
-            with safe_open(model_file, framework="pt") as handle:
-                stored = {key: handle.get_tensor(key) for key in handle.keys()}
-        except Exception as exc:  # safetensors raises several types for a damaged file
-            raise ValueError(f"Checkpoint weights {model_file} are not a readable safetensors file ({exc}).") from exc
-        expected = {
-            k: v for k, v in model.state_dict().items() if k.startswith(PATHS_PREFIX) or not model.saves_paths_only
-        }
-        missing = sorted(k for k in set(expected) - set(stored) if not is_training_only(k))
-        unexpected = sorted(set(stored) - set(expected))
-        if missing or unexpected:
-            raise ValueError(
-                f"Checkpoint {model_file} does not match this configuration's Stage-2 paths "
-                f"(missing {missing[:3]}, unexpected {unexpected[:3]}); were other path switches used in training?"
-            )
-        for key, tensor in stored.items():
-            if tuple(tensor.shape) != tuple(expected[key].shape):
-                raise ValueError(
-                    f"Checkpoint tensor {key} has shape {tuple(tensor.shape)}, expected {tuple(expected[key].shape)}."
-                )
-        model.load_state_dict(stored, strict=False)
+        load_stage2_weights(model, model_file, paths_only=model.saves_paths_only)
         return model.to(map_location) if map_location else model
 
     # ---- batches ------------------------------------------------------------------------------

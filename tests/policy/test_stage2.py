@@ -11,7 +11,8 @@ from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy
 from safetensors.torch import load_file
 
 from lerobot_decowam.backbone.fastwam_baseline import offline_fastwam_policy
-from lerobot_decowam.modeling_decowam import DecowamPolicy, is_training_only
+from lerobot_decowam.checkpoints import is_training_only
+from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 from .conftest import live_batch, tiny_config, training_batch
 
