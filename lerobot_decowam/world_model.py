@@ -99,6 +99,17 @@ class DecowamWorldModel(FastWAM):
             self.action_expert.post_dit(tokens["action"], action_state),
         )
 
+    # FastWAM's one-sample samplers build the expert states without the paths: refuse them.
+    def infer_action(self, *args: Any, **kwargs: Any):
+        raise NotImplementedError("DECOWAM samples actions with `sample_actions`; `infer_action` bypasses its paths.")
+
+    def infer_joint(self, *args: Any, **kwargs: Any):
+        raise NotImplementedError(
+            "DECOWAM samples video and actions with `sample_joint`; `infer_joint` bypasses its paths."
+        )
+
+    infer = infer_joint
+
     # ---- training -----------------------------------------------------------------------------
 
     def training_loss(self, sample: dict[str, Any], tiled: bool = False) -> tuple[torch.Tensor, dict[str, float]]:

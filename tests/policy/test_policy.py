@@ -194,3 +194,10 @@ def test_processor_passes_images_through_and_round_trips_actions():
     assert torch.equal(out["observation.images.image"][0], image)
     torch.testing.assert_close(out["observation.state"][0], torch.zeros(14))
     torch.testing.assert_close(post(out["action"]), action.unsqueeze(0))
+
+
+def test_fastwam_one_sample_samplers_are_refused_because_they_bypass_the_paths(stage1_dir):
+    policy = _stage2(stage1_dir)
+    for name in ("infer_action", "infer_joint", "infer"):
+        with pytest.raises(NotImplementedError, match="bypasses its paths"):
+            getattr(policy.model, name)(prompt="x", input_image=torch.rand(3, 64, 64))
