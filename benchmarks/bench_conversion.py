@@ -3,6 +3,7 @@
 
     python benchmarks/bench_conversion.py [--episodes 4] [--seconds 20] [--shape 240x320]
         [--vcodec libsvtav1] [--encoder-threads default,1] [--long-minutes 10]
+    python benchmarks/bench_conversion.py --merge-scaling 8,16,32 --shape 48x64 --vcodec h264 --preset ultrafast
 
 The floor encodes exactly the frames the conversion writes (the aligned 15 Hz frames of the
 same episodes) with the same codec, codec options, encoder thread count, pixel format and
@@ -14,6 +15,9 @@ the codec's choice (libsvtav1 then uses every core in each worker, so adding wor
 oversubscribes the CPU), a number sets it (`lp` for libsvtav1, `threads` for h264/hevc) for
 the floor and the conversion alike. Every figure is measured in the same run, so the ratios
 are comparable on any machine; the output is one JSON object.
+
+`--merge-scaling` converts the largest count of short episodes once (as parts) and times the
+merge alone of the first N parts for each N; a linear merge keeps the cost per episode flat.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from fractions import Fraction
 from pathlib import Path
 
@@ -35,9 +40,10 @@ sys.path.insert(0, str(ROOT))
 import av  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lerobot_decowam.armdog.convert import ConvertConfig, convert  # noqa: E402
-from lerobot_decowam.armdog.episode import EpisodeOptions, align_episode  # noqa: E402
+from lerobot_decowam.armdog.convert import WORK_DIR, ConvertConfig, convert  # noqa: E402
+from lerobot_decowam.armdog.episode import RECORD_NAME, EpisodeOptions, align_episode  # noqa: E402
 from lerobot_decowam.armdog.frames import FrameReader  # noqa: E402
+from lerobot_decowam.armdog.merge import merge_parts  # noqa: E402
 from lerobot_decowam.armdog.schema import find_raw_files, read_episode  # noqa: E402
 from lerobot_decowam.armdog.synthetic import write_synthetic_corpus, write_synthetic_episode  # noqa: E402
 from lerobot_decowam.armdog.writer import VideoOptions  # noqa: E402
@@ -145,6 +151,43 @@ def peak_memory(tmp: Path, minutes: float, shape: tuple[int, int], video: VideoO
     }
 
 
+def merge_scaling(tmp: Path, sizes: list[int], seconds: float, shape: tuple[int, int], video: VideoOptions) -> dict:
+    """Wall time of the merge alone (`merge_parts`) for the first N of the same converted parts, per N."""
+    raw = tmp / "merge_raw"
+    for i in range(max(sizes)):
+        write_synthetic_episode(raw / "merge" / f"ep{i:04d}.hdf5", seconds=seconds, camera_shape=shape, seed=i)
+    parts_root = tmp / "merge_parts"
+    base = ConvertConfig(
+        raw_root=raw, output_root=parts_root, repo_id="bench/merge", workers=2, video=video, text_encoder="none"
+    )
+    convert(replace(base, shard=(0, 1)))  # one shard of one: parts only, no merge
+    work = parts_root / WORK_DIR
+    parts = sorted((json.loads(p.read_text())["source"], p.parent) for p in (work / "parts").glob(f"*/{RECORD_NAME}"))
+    result = {}
+    for n in sizes:
+        src = tmp / f"merge_src_{n}" / WORK_DIR
+        (src / "parts").mkdir(parents=True)
+        (src / "inputs").mkdir()
+        shutil.copy(work / "run.json", src / "run.json")
+        (src / "inputs" / "all.json").write_text(json.dumps([source for source, _ in parts[:n]]))
+        for _, part in parts[:n]:
+            (src / "parts" / part.name).symlink_to(part, target_is_directory=True)
+        out = tmp / f"merge_out_{n}"
+        start = time.perf_counter()
+        merge_parts([src.parent], replace(base, output_root=out, keep_parts=True))
+        elapsed = time.perf_counter() - start
+        files = sorted(p.relative_to(out).as_posix() for p in (out / "data").rglob("*.parquet"))
+        videos = sorted(p.relative_to(out).as_posix() for p in (out / "videos").rglob("*.mp4"))
+        result[str(n)] = {
+            "merge_s": round(elapsed, 2),
+            "per_episode_s": round(elapsed / n, 3),
+            "data_files": len(files),
+            "video_files": len(videos),
+        }
+        shutil.rmtree(out)
+    return result
+
+
 def measure(raw: Path, tmp: Path, frames: dict, video: VideoOptions, fps: int) -> dict:
     """Floor and conversion with 1 and 2 workers for one encoder setting."""
     floor1, n = floor_seconds(frames, video, fps, 1, tmp)
@@ -177,11 +220,25 @@ def main() -> None:
         help="comma-separated encoder threads per worker to measure; 'default' leaves the codec's choice",
     )
     p.add_argument("--long-minutes", type=float, default=10.0, help="0 skips the memory measurement")
+    p.add_argument(
+        "--merge-scaling",
+        default="",
+        help="comma-separated episode counts (e.g. 8,16,32): time only the merge of that many short parts and exit",
+    )
+    p.add_argument("--merge-seconds", type=float, default=4.0, help="episode length for --merge-scaling")
     args = p.parse_args()
     shape = tuple(int(v) for v in args.shape.split("x"))
     preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
     settings = [None if v.strip() == "default" else int(v) for v in args.encoder_threads.split(",") if v.strip()]
     fps = 15
+    if args.merge_scaling:
+        sizes = [int(v) for v in args.merge_scaling.split(",")]
+        video = VideoOptions(vcodec=args.vcodec, preset=preset, encoder_threads=settings[0] if settings else None)
+        with tempfile.TemporaryDirectory() as tmp_name:
+            merge = merge_scaling(Path(tmp_name), sizes, args.merge_seconds, shape, video)
+        setup = {"seconds": args.merge_seconds, "camera_shape": list(shape), "vcodec": args.vcodec, "preset": preset}
+        print(json.dumps({"setup": setup, "merge": merge}, indent=1))
+        return
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         raw = tmp / "raw"

@@ -14,6 +14,7 @@ import logging
 import shutil
 import time
 from collections import Counter
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from lerobot.datasets.aggregate import aggregate_datasets
@@ -95,7 +96,7 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         tmp = out / WORK_DIR / "merged"
         if tmp.exists():
             shutil.rmtree(tmp)
-        with in_memory_episode_metadata():
+        with in_memory_episode_metadata(), deferred_appends():
             aggregate_datasets(
                 repo_ids=[config.repo_id] * len(kept),
                 aggr_repo_id=config.repo_id,
@@ -188,6 +189,111 @@ def in_memory_episode_metadata():
         yield
     finally:
         dataset_metadata.load_episodes = original
+
+
+@dataclass
+class _Queued:
+    """What is queued for one merged file: parquet frames or the videos to append, and their size in MB."""
+
+    megabytes: float = 0.0
+    frames: list = field(default_factory=list)
+    videos: list[Path] = field(default_factory=list)
+    one_row_group_per_episode: bool = False
+
+
+@contextlib.contextmanager
+def deferred_appends():
+    """Within the block, `aggregate_datasets` writes each merged data, episodes and video file once.
+
+    LeRobot appends every source to the current merged file by rewriting that file (parquet:
+    read it, concatenate, write it; mp4: remux it together with the source), so the cost of
+    each part grows with what is already merged, up to the file-size limits. Here the appends
+    are queued per merged file and written when the block exits: one parquet write of the
+    concatenated frames, with LeRobot's writer, and one stream-copy concatenation of all of
+    the file's videos. Rotation still follows LeRobot's size limits, measured on the queued
+    sources (the sum of their sizes); chunk and file indices and timestamp offsets are
+    computed by LeRobot as before. When the block raises, the queued appends are dropped
+    (the merge folder is incomplete then and rebuilt by the next merge).
+    """
+    from lerobot.datasets import aggregate
+
+    names = ("append_or_create_parquet_file", "concatenate_video_files", "get_file_size_in_mb")
+    original = {name: getattr(aggregate, name) for name in names}
+    queued: dict[Path, _Queued] = {}
+
+    def append_or_create_parquet_file(
+        df,
+        src_path,
+        idx,
+        max_mb,
+        chunk_size,
+        default_path,
+        contains_images=False,
+        aggr_root=None,
+        hf_features=None,
+        concatenate=True,
+        one_row_group_per_episode=False,
+    ):
+        if contains_images or aggr_root is None:  # image tables keep LeRobot's own path (and its errors)
+            return original["append_or_create_parquet_file"](
+                df,
+                src_path,
+                idx,
+                max_mb,
+                chunk_size,
+                default_path,
+                contains_images=contains_images,
+                aggr_root=aggr_root,
+                hf_features=hf_features,
+                concatenate=concatenate,
+                one_row_group_per_episode=one_row_group_per_episode,
+            )
+        src_mb = aggregate.get_parquet_file_size_in_mb(src_path)
+        path = aggr_root / default_path.format(chunk_index=idx["chunk"], file_index=idx["file"])
+        if path in queued and (not concatenate or queued[path].megabytes + src_mb >= max_mb):
+            idx["chunk"], idx["file"] = aggregate.update_chunk_file_indices(idx["chunk"], idx["file"], chunk_size)
+            path = aggr_root / default_path.format(chunk_index=idx["chunk"], file_index=idx["file"])
+        entry = queued.setdefault(Path(path), _Queued(one_row_group_per_episode=one_row_group_per_episode))
+        entry.frames.append(df)
+        entry.megabytes += src_mb
+        return idx, (idx["chunk"], idx["file"])
+
+    def concatenate_video_files(input_video_paths, output_video_path, overwrite=True, compatibility_check=False):
+        first, *rest = [Path(p) for p in input_video_paths]
+        if first != Path(output_video_path) or not overwrite:  # not an append: LeRobot's own call
+            return original["concatenate_video_files"](
+                input_video_paths, output_video_path, overwrite=overwrite, compatibility_check=compatibility_check
+            )
+        entry = queued.setdefault(first, _Queued(megabytes=original["get_file_size_in_mb"](first)))
+        for path in rest:
+            entry.videos.append(path)
+            entry.megabytes += original["get_file_size_in_mb"](path)
+
+    def get_file_size_in_mb(file_path):
+        entry = queued.get(Path(file_path))
+        return original["get_file_size_in_mb"](file_path) if entry is None else entry.megabytes
+
+    for name, replacement in zip(
+        names, (append_or_create_parquet_file, concatenate_video_files, get_file_size_in_mb), strict=True
+    ):
+        setattr(aggregate, name, replacement)
+    try:
+        yield
+    finally:
+        for name, fn in original.items():
+            setattr(aggregate, name, fn)
+    for path, entry in queued.items():
+        if entry.videos:
+            original["concatenate_video_files"]([path, *entry.videos], path, compatibility_check=True)
+        elif entry.frames:
+            import pandas as pd
+
+            df = entry.frames[0] if len(entry.frames) == 1 else pd.concat(entry.frames, ignore_index=True)
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if entry.one_row_group_per_episode:
+                aggregate.to_parquet_one_row_group_per_episode(df, path)
+            else:
+                df.to_parquet(path)
 
 
 def _check_accounting(inputs: set[str], records: list[dict], quarantine: list[dict]) -> None:
