@@ -39,6 +39,14 @@ def live_batch(batch: int = BATCH, seed: int = 1, state_dim: int = 14) -> dict:
     }
 
 
+def perturb_paths(policy: DecowamPolicy, scale: float = 0.05) -> DecowamPolicy:
+    """Move every Stage-2 path parameter off its identity initialisation, as training would."""
+    with torch.no_grad():
+        for parameter in policy.model.paths.parameters():
+            parameter.add_(scale * torch.randn_like(parameter))
+    return policy
+
+
 @pytest.fixture(scope="session")
 def stage1_dir(tmp_path_factory) -> Path:
     """A saved Stage-1 tiny checkpoint with non-trivial (briefly trained) backbone weights."""

@@ -90,20 +90,15 @@ def test_ego_motion_reads_only_the_base_channels():
     torch.testing.assert_close(ego(state), 2.0 * ego.proj(state[:, 7:10]).unsqueeze(1))
 
 
+def _small_bottleneck(**loss_weights: float) -> FutureBottleneck:
+    return FutureBottleneck(
+        latent_channels=4, state_dim=3, action_horizon=2, action_dim=2, context_dim=5, latent_dim=6,
+        hidden_dim=8, context_scale=1.0, **loss_weights,
+    )  # fmt: skip
+
+
 def test_distillation_trains_the_student_but_not_the_teacher():
-    bottleneck = FutureBottleneck(
-        latent_channels=4,
-        state_dim=3,
-        action_horizon=2,
-        action_dim=2,
-        context_dim=5,
-        latent_dim=6,
-        hidden_dim=8,
-        context_scale=1.0,
-        lambda_act=0.0,
-        lambda_dist=1.0,
-        lambda_geom=0.0,
-    )
+    bottleneck = _small_bottleneck(lambda_act=0.0, lambda_dist=1.0, lambda_geom=0.0)
     current, future, state = torch.randn(4, 8), torch.randn(4, 8), torch.randn(4, 3)
     z_student = bottleneck.student_latent(current, state)
     loss, metrics = bottleneck.loss(z_student, current, future, state, torch.randn(4, 2, 2), None)
@@ -114,18 +109,6 @@ def test_distillation_trains_the_student_but_not_the_teacher():
 
 
 def test_student_latent_is_a_function_of_present_inputs_only():
-    bottleneck = FutureBottleneck(
-        latent_channels=4,
-        state_dim=3,
-        action_horizon=2,
-        action_dim=2,
-        context_dim=5,
-        latent_dim=6,
-        hidden_dim=8,
-        context_scale=1.0,
-        lambda_act=1.0,
-        lambda_dist=1.0,
-        lambda_geom=1.0,
-    )
+    bottleneck = _small_bottleneck(lambda_act=1.0, lambda_dist=1.0, lambda_geom=1.0)
     assert bottleneck.student[0].in_features == 8 + 3
     assert bottleneck.teacher[0].in_features == 8 + 8 + 3

@@ -15,7 +15,7 @@ import lerobot_policy_decowam  # noqa: F401  (the module LeRobot's plugin discov
 from lerobot_decowam.configuration_decowam import DecowamConfig
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
-from .conftest import BATCH, live_batch, tiny_config, training_batch
+from .conftest import BATCH, live_batch, perturb_paths, tiny_config, training_batch
 
 
 def _stage2(stage1_dir, **overrides) -> DecowamPolicy:
@@ -104,9 +104,7 @@ def test_batched_prediction_matches_one_sample(stage1_dir):
 
 def test_joint_sampler_and_cached_sampler_agree(stage1_dir):
     policy = _stage2(stage1_dir)
-    with torch.no_grad():
-        for p in policy.model.paths.parameters():
-            p.add_(0.05 * torch.randn_like(p))
+    perturb_paths(policy)
     inputs = policy._deployment_inputs(live_batch())
     cached = policy.model.sample_actions(*inputs, **policy._sampling_kwargs())
     _, joint = policy.model.sample_joint(*inputs, num_video_frames=9, **policy._sampling_kwargs())
@@ -115,9 +113,7 @@ def test_joint_sampler_and_cached_sampler_agree(stage1_dir):
 
 def test_actions_are_causal_in_current_frame_state_and_task(stage1_dir):
     policy = _stage2(stage1_dir)
-    with torch.no_grad():
-        for p in policy.model.paths.parameters():
-            p.add_(0.05 * torch.randn_like(p))
+    perturb_paths(policy)
     batch = training_batch()
     changed = copy.deepcopy(batch)
     changed["observation.images.image"][:, 1:] = torch.rand_like(changed["observation.images.image"][:, 1:])

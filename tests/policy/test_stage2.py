@@ -14,7 +14,7 @@ from lerobot_decowam.backbone.fastwam_baseline import offline_fastwam_policy
 from lerobot_decowam.checkpoints import is_training_only
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
-from .conftest import live_batch, tiny_config, training_batch
+from .conftest import live_batch, perturb_paths, tiny_config, training_batch
 
 
 def _backbone_state(policy) -> dict[str, torch.Tensor]:
@@ -41,9 +41,7 @@ def test_stage2_trains_only_the_paths_and_leaves_the_backbone_bit_identical(stag
 
 def test_stage2_checkpoint_holds_only_paths_and_a_verified_backbone_reference(stage1_dir, tmp_path):
     policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
-    with torch.no_grad():
-        for p in policy.model.paths.parameters():
-            p.add_(0.05 * torch.randn_like(p))
+    perturb_paths(policy)
     policy.save_pretrained(tmp_path / "s2")
     stored = load_file(str(tmp_path / "s2" / "model.safetensors"))
     assert stored and all(k.startswith("model.paths.") for k in stored)
@@ -104,9 +102,7 @@ def test_a_lerobot_fastwam_checkpoint_is_a_valid_backbone(tmp_path):
 
 def test_deployment_load_needs_no_teacher_or_heads(stage1_dir, tmp_path):
     policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(stage1_dir)))
-    with torch.no_grad():
-        for p in policy.model.paths.parameters():
-            p.add_(0.05 * torch.randn_like(p))
+    perturb_paths(policy)
     policy.save_pretrained(tmp_path / "s2")
     weights = load_file(str(tmp_path / "s2" / "model.safetensors"))
     deployment = {k: v for k, v in weights.items() if not is_training_only(k)}
@@ -136,9 +132,7 @@ def test_self_contained_export_loads_without_its_backbone(stage1_dir, tmp_path):
     backbone = tmp_path / "backbone"
     shutil.copytree(stage1_dir, backbone)
     policy = DecowamPolicy(tiny_config(stage=2, backbone_path=str(backbone)))
-    with torch.no_grad():
-        for p in policy.model.paths.parameters():
-            p.add_(0.05 * torch.randn_like(p))
+    perturb_paths(policy)
     policy.save_pretrained(tmp_path / "s2")
     assert export_main(["--checkpoint", str(tmp_path / "s2"), "--output", str(tmp_path / "full")]) == 0
     assert (
