@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from .recording import record_rollouts
+
 FPS = 50
 TASKS = {"transfer_cube": "AlohaTransferCube-v0", "insertion": "AlohaInsertion-v0"}
 JOINT_NAMES = [
@@ -41,24 +43,22 @@ def record_aloha_dataset(
     }
     dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=features, root=root, robot_type="aloha")
     env = gym.make(f"gym_aloha/{TASKS[task]}", obs_type="pixels_agent_pos")
-    try:
-        for episode in range(episodes):
-            obs, _ = env.reset(seed=seed + episode)
-            phase = np.random.default_rng(seed + episode).uniform(0, 2 * np.pi, size=14)
-            for step in range(steps):
-                sweep = 0.05 * np.sin(2 * np.pi * step / FPS + phase)
-                action = np.clip(obs["agent_pos"] + sweep, -1.0, 1.0).astype(np.float32)
-                dataset.add_frame(
-                    {
-                        "observation.images.top": obs["pixels"]["top"],
-                        "observation.state": obs["agent_pos"].astype(np.float32),
-                        "action": action,
-                        "task": task,
-                    }
-                )
-                obs, *_ = env.step(action)
-            dataset.save_episode()
-    finally:
-        env.close()
-    dataset.finalize()
-    return Path(root)
+    phases = [np.random.default_rng(seed + episode).uniform(0, 2 * np.pi, size=14) for episode in range(episodes)]
+
+    def sweep(obs, episode: int, step: int) -> np.ndarray:
+        offset = 0.05 * np.sin(2 * np.pi * step / FPS + phases[episode])
+        return np.clip(obs["agent_pos"] + offset, -1.0, 1.0).astype(np.float32)
+
+    return record_rollouts(
+        env,
+        dataset,
+        episodes,
+        steps,
+        seed,
+        act=sweep,
+        frame=lambda obs: {
+            "observation.images.top": obs["pixels"]["top"],
+            "observation.state": obs["agent_pos"].astype(np.float32),
+        },
+        task=task,
+    )

@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from .recording import record_rollouts
+
 FPS = 10
 TASK = "push the T onto the target"
 
@@ -42,22 +44,16 @@ def record_pusht_dataset(
     dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=features, root=root, robot_type="pusht")
     env = gym.make("gym_pusht/PushT-v0", obs_type="pixels_agent_pos", render_mode="rgb_array")
     rng = np.random.default_rng(seed)
-    try:
-        for episode in range(episodes):
-            obs, _ = env.reset(seed=seed + episode)
-            for step in range(steps):
-                action = _scripted_action(env, rng, step)
-                dataset.add_frame(
-                    {
-                        "observation.image": obs["pixels"],
-                        "observation.state": obs["agent_pos"].astype(np.float32),
-                        "action": action,
-                        "task": TASK,
-                    }
-                )
-                obs, *_ = env.step(action)
-            dataset.save_episode()
-    finally:
-        env.close()
-    dataset.finalize()
-    return Path(root)
+    return record_rollouts(
+        env,
+        dataset,
+        episodes,
+        steps,
+        seed,
+        act=lambda obs, episode, step: _scripted_action(env, rng, step),
+        frame=lambda obs: {
+            "observation.image": obs["pixels"],
+            "observation.state": obs["agent_pos"].astype(np.float32),
+        },
+        task=TASK,
+    )

@@ -1,0 +1,42 @@
+"""Record scripted rollouts of a gymnasium environment into a LeRobotDataset with LeRobot's writer."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+Observation = dict[str, Any]
+
+
+def record_rollouts(
+    env,
+    dataset: LeRobotDataset,
+    episodes: int,
+    steps: int,
+    seed: int,
+    act: Callable[[Observation, int, int], np.ndarray],
+    frame: Callable[[Observation], dict[str, Any]],
+    task: str,
+) -> Path:
+    """Roll out `act(obs, episode, step)` for `steps` steps per episode, seeds `seed + episode`.
+
+    `frame(obs)` maps an observation to the dataset's observation features; the
+    action and `task` are added to it. The environment is closed and the dataset
+    finalized whatever happens.
+    """
+    try:
+        for episode in range(episodes):
+            obs, _ = env.reset(seed=seed + episode)
+            for step in range(steps):
+                action = act(obs, episode, step)
+                dataset.add_frame({**frame(obs), "action": action, "task": task})
+                obs, *_ = env.step(action)
+            dataset.save_episode()
+    finally:
+        env.close()
+        dataset.finalize()
+    return Path(dataset.root)
