@@ -124,8 +124,8 @@ class DecowamConfig(FastWAMConfig):
             self.base_model_id = preset.base_model_id
         self.arm_indices = [int(i) for i in self.arm_indices]
         self.base_indices = [int(i) for i in self.base_indices]
-        if self.text_embeddings_path is not None and self.load_text_encoder:
-            # Precomputed contexts replace the encoder; it is loaded only if asked for explicitly.
+        if self.text_embeddings_path is not None:
+            # Precomputed contexts replace the text encoder, which is then not loaded at all.
             self.load_text_encoder = False
         super().__post_init__()
 
