@@ -221,33 +221,15 @@ def deferred_appends():
     original = {name: getattr(aggregate, name) for name in names}
     queued: dict[Path, _Queued] = {}
 
-    def append_or_create_parquet_file(
-        df,
-        src_path,
-        idx,
-        max_mb,
-        chunk_size,
-        default_path,
-        contains_images=False,
-        aggr_root=None,
-        hf_features=None,
-        concatenate=True,
-        one_row_group_per_episode=False,
-    ):
-        if contains_images or aggr_root is None:  # image tables keep LeRobot's own path (and its errors)
+    def append_or_create_parquet_file(df, src_path, idx, max_mb, chunk_size, default_path, **options):
+        # `aggregate` passes every option by keyword; image tables keep LeRobot's own path (and its errors).
+        aggr_root = options.get("aggr_root")
+        if options.get("contains_images", False) or aggr_root is None:
             return original["append_or_create_parquet_file"](
-                df,
-                src_path,
-                idx,
-                max_mb,
-                chunk_size,
-                default_path,
-                contains_images=contains_images,
-                aggr_root=aggr_root,
-                hf_features=hf_features,
-                concatenate=concatenate,
-                one_row_group_per_episode=one_row_group_per_episode,
+                df, src_path, idx, max_mb, chunk_size, default_path, **options
             )
+        concatenate = options.get("concatenate", True)
+        one_row_group_per_episode = options.get("one_row_group_per_episode", False)
         src_mb = aggregate.get_parquet_file_size_in_mb(src_path)
         path = aggr_root / default_path.format(chunk_index=idx["chunk"], file_index=idx["file"])
         if path in queued and (not concatenate or queued[path].megabytes + src_mb >= max_mb):
