@@ -1,14 +1,15 @@
 #!/usr/bin/env python
 """Conversion throughput against its floor (encoding the same frames alone), and peak memory.
 
-    python benchmarks/bench_conversion.py [--episodes 4] [--seconds 20] [--shape 240x320]
-        [--vcodec libsvtav1] [--encoder-threads default,1] [--long-minutes 10]
+    python benchmarks/bench_conversion.py [--episodes 4] [--seconds 20] [--shape 240x320] [--jpeg]
+        [--vcodec libsvtav1] [--encoder-threads default,1] [--workers 1,2] [--long-minutes 10]
     python benchmarks/bench_conversion.py --merge-scaling 8,16,32 --shape 48x64 --vcodec h264 --preset ultrafast
 
 The floor encodes exactly the frames the conversion writes (the aligned 15 Hz frames of the
 same episodes) with the same codec, codec options, encoder thread count, pixel format and
 timestamps as LeRobot's streaming encoder, through PyAV, with no reading, alignment or
-dataset writing; with N processes each encodes its share of the episodes.
+dataset writing; with N processes each encodes its share of the episodes. Each worker count
+in `--workers` gets its own floor with as many processes.
 
 `--encoder-threads` lists the per-worker encoder thread counts to measure: `default` leaves
 the codec's choice (libsvtav1 then uses every core in each worker, so adding workers mostly
@@ -25,6 +26,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -77,33 +79,40 @@ def encode_only(frames: list[np.ndarray], out: Path, video: VideoOptions, fps: i
             container.mux(packet)
 
 
+def _cpu_seconds() -> float:
+    """CPU time of this process and of its reaped children so far."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
+
+
 def floor_seconds(
     frames: dict[Path, list[np.ndarray]], video: VideoOptions, fps: int, processes: int, tmp: Path
-) -> tuple[float, int]:
-    """Encode-only wall time for all episodes split over `processes` (frames decoded beforehand)."""
+) -> tuple[float, float]:
+    """Encode-only (wall, CPU) seconds for all episodes split over `processes` (frames decoded beforehand)."""
     paths = list(frames)
-    n = sum(len(f) for f in frames.values())
     if processes == 1:
-        start = time.perf_counter()
+        cpu, start = _cpu_seconds(), time.perf_counter()
         for i, p in enumerate(paths):
             encode_only(frames[p], tmp / f"floor_{i}.mp4", video, fps)
-        return time.perf_counter() - start, n
+        return time.perf_counter() - start, _cpu_seconds() - cpu
     import multiprocessing as mp
 
     global _FRAMES
     _FRAMES = frames
+    chunks = [paths[i::processes] for i in range(processes)]
     with mp.get_context("fork").Pool(processes) as pool:  # fork: children inherit the decoded frames
-        chunks = [paths[i::processes] for i in range(processes)]
         start = time.perf_counter()
-        pool.map(_encode_frames_job, [([str(p) for p in c], str(tmp), video.to_dict(), fps) for c in chunks])
-        return time.perf_counter() - start, n
+        cpus = pool.map(_encode_frames_job, [([str(p) for p in c], str(tmp), video.to_dict(), fps) for c in chunks])
+        return time.perf_counter() - start, sum(cpus)
 
 
 _FRAMES: dict = {}
 
 
-def _encode_frames_job(args) -> None:
+def _encode_frames_job(args) -> float:
+    """Encode a share of the episodes in a pool process; returns the CPU seconds it took."""
     paths, out_dir, video, fps = args
+    own = resource.getrusage(resource.RUSAGE_SELF)
     for p in paths:
         encode_only(
             _FRAMES[Path(p)],
@@ -111,18 +120,21 @@ def _encode_frames_job(args) -> None:
             VideoOptions(**video),
             fps,
         )
+    end = resource.getrusage(resource.RUSAGE_SELF)
+    return end.ru_utime + end.ru_stime - own.ru_utime - own.ru_stime
 
 
-def conversion_seconds(raw: Path, out: Path, video: VideoOptions, workers: int) -> tuple[float, int]:
+def conversion_seconds(raw: Path, out: Path, video: VideoOptions, workers: int) -> tuple[float, float, int]:
+    """(wall, CPU, frames) of one whole conversion run (scan, episodes, merge)."""
     if out.exists():
         shutil.rmtree(out)
-    start = time.perf_counter()
+    cpu, start = _cpu_seconds(), time.perf_counter()
     summary = convert(
         ConvertConfig(
             raw_root=raw, output_root=out, repo_id="bench/armdog", workers=workers, video=video, text_encoder="none"
         )
     )
-    return time.perf_counter() - start, summary.frames
+    return time.perf_counter() - start, _cpu_seconds() - cpu, summary.frames
 
 
 def peak_memory(tmp: Path, minutes: float, shape: tuple[int, int], video: VideoOptions) -> dict:
@@ -188,23 +200,33 @@ def merge_scaling(tmp: Path, sizes: list[int], seconds: float, shape: tuple[int,
     return result
 
 
-def measure(raw: Path, tmp: Path, frames: dict, video: VideoOptions, fps: int) -> dict:
-    """Floor and conversion with 1 and 2 workers for one encoder setting."""
-    floor1, n = floor_seconds(frames, video, fps, 1, tmp)
-    floor2, _ = floor_seconds(frames, video, fps, 2, tmp)
-    conv1, converted = conversion_seconds(raw, tmp / "out1", video, 1)
-    conv2, _ = conversion_seconds(raw, tmp / "out2", video, 2)
-    assert converted == n, (converted, n)
-    return {
-        "floor_fps_1proc": round(n / floor1, 1),
-        "floor_fps_2proc": round(n / floor2, 1),
-        "conversion_fps_1worker": round(n / conv1, 1),
-        "conversion_fps_2workers": round(n / conv2, 1),
-        "ratio_to_floor_1worker": round(conv1 / floor1, 3),
-        "ratio_to_floor_2workers": round(conv2 / floor2, 3),
-        "speedup_1_to_2_workers": round(conv1 / conv2, 3),
-        "floor_speedup_1_to_2_processes": round(floor1 / floor2, 3),
-    }
+def measure(raw: Path, tmp: Path, frames: dict, video: VideoOptions, fps: int, workers: list[int]) -> dict:
+    """Floor and conversion for each worker count, for one encoder setting.
+
+    `cpu_ratio` (conversion CPU seconds / floor CPU seconds) is the work the pipeline adds to
+    encoding, whatever the core count; `cores_used` (CPU / wall) of one worker bounds the
+    speedup that more workers can give on this machine: at most cpu_count / cores_used.
+    """
+    n = sum(len(f) for f in frames.values())
+    result: dict = {}
+    base_wall = None
+    for w in workers:
+        floor_wall, floor_cpu = floor_seconds(frames, video, fps, w, tmp)
+        conv_wall, conv_cpu, converted = conversion_seconds(raw, tmp / f"out{w}", video, w)
+        shutil.rmtree(tmp / f"out{w}")
+        assert converted == n, (converted, n)
+        base_wall = base_wall or (floor_wall, conv_wall)
+        result[f"workers_{w}"] = {
+            "floor_fps": round(n / floor_wall, 1),
+            "conversion_fps": round(n / conv_wall, 1),
+            "ratio_to_floor": round(conv_wall / floor_wall, 3),
+            "cpu_ratio": round(conv_cpu / floor_cpu, 3),
+            "floor_cores_used": round(floor_cpu / floor_wall, 2),
+            "conversion_cores_used": round(conv_cpu / conv_wall, 2),
+            "speedup_vs_first": round(base_wall[1] / conv_wall, 3),
+            "floor_speedup_vs_first": round(base_wall[0] / floor_wall, 3),
+        }
+    return result
 
 
 def main() -> None:
@@ -219,6 +241,8 @@ def main() -> None:
         default="default,1",
         help="comma-separated encoder threads per worker to measure; 'default' leaves the codec's choice",
     )
+    p.add_argument("--workers", default="1,2", help="comma-separated worker counts; speedups are against the first")
+    p.add_argument("--jpeg", action="store_true", help="store the raw camera frames as JPEG instead of raw uint8")
     p.add_argument("--long-minutes", type=float, default=10.0, help="0 skips the memory measurement")
     p.add_argument(
         "--merge-scaling",
@@ -230,6 +254,7 @@ def main() -> None:
     shape = tuple(int(v) for v in args.shape.split("x"))
     preset = int(args.preset) if args.preset and args.preset.isdigit() else args.preset
     settings = [None if v.strip() == "default" else int(v) for v in args.encoder_threads.split(",") if v.strip()]
+    workers = [int(v) for v in args.workers.split(",") if v.strip()]
     fps = 15
     if args.merge_scaling:
         sizes = [int(v) for v in args.merge_scaling.split(",")]
@@ -243,16 +268,20 @@ def main() -> None:
         tmp = Path(tmp_name)
         raw = tmp / "raw"
         write_synthetic_corpus(
-            raw, {"bench": ("move the box", args.episodes)}, seconds=args.seconds, camera_shape=shape
+            raw, {"bench": ("move the box", args.episodes)}, seconds=args.seconds, camera_shape=shape, jpeg=args.jpeg
         )
         paths = find_raw_files(raw)
         frames = {p: aligned_frames(p, fps) for p in paths}
+        warm = tmp / "warmup_raw"  # the first conversion in a process pays one-time imports; keep them out
+        write_synthetic_episode(warm / "warm" / "episode.hdf5", seconds=1.0, camera_shape=shape, jpeg=args.jpeg)
+        conversion_seconds(warm, tmp / "warmup_out", VideoOptions(vcodec=args.vcodec, preset=preset), 1)
         result = {
             "setup": {
                 "episodes": args.episodes,
                 "seconds": args.seconds,
                 "camera_shape": list(shape),
                 "frames": sum(len(f) for f in frames.values()),
+                "raw_camera_encoding": "jpeg" if args.jpeg else "raw",
                 "vcodec": args.vcodec,
                 "preset": preset,
                 "cpu_count": os.cpu_count(),
@@ -261,7 +290,7 @@ def main() -> None:
         for threads in settings:
             video = VideoOptions(vcodec=args.vcodec, preset=preset, encoder_threads=threads)
             name = "encoder_threads_default" if threads is None else f"encoder_threads_{threads}"
-            result[name] = measure(raw, tmp, frames, video, fps)
+            result[name] = measure(raw, tmp, frames, video, fps, workers)
         del frames
         if args.long_minutes > 0:
             video = VideoOptions(vcodec=args.vcodec, preset=preset, encoder_threads=settings[0] if settings else None)

@@ -114,12 +114,9 @@ def find_raw_files(raw_root: Path) -> list[Path]:
     return sorted(p for p in raw_root.rglob("*") if p.suffix in RAW_SUFFIXES and p.is_file())
 
 
-def file_sha256(path: Path, chunk: int = 1 << 22) -> str:
-    h = hashlib.sha256()
+def file_sha256(path: Path) -> str:
     with open(path, "rb") as fh:
-        while block := fh.read(chunk):
-            h.update(block)
-    return h.hexdigest()
+        return hashlib.file_digest(fh, "sha256").hexdigest()  # reads into one reused buffer
 
 
 def _attr(value):
