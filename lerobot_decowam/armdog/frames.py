@@ -15,12 +15,16 @@ from .schema import CameraStream, Rejected
 BLOCK = 32
 
 
-def decode_jpeg(blob: np.ndarray, path: str, index: int) -> np.ndarray:
-    """Decode one JPEG sample to (H, W, 3) uint8 in the file's channel order (cv2 returns BGR)."""
+def decode_jpeg(blob: np.ndarray, path: str, index: int, swap_channels: bool = False) -> np.ndarray:
+    """Decode one JPEG sample to (H, W, 3) uint8 in the file's channel order, or reversed with `swap_channels`.
+
+    cv2 decodes to the reverse of the file's order; `cvtColor` reorders in one pass (a
+    reversed view plus a contiguous copy costs more than the decoding itself).
+    """
     img = cv2.imdecode(np.asarray(blob, dtype=np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         raise Rejected("unreadable", f"frame {index} of /{path}/rgb is not a decodable JPEG.")
-    return img[..., ::-1]
+    return img if swap_channels else cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
 class FrameReader:
@@ -59,14 +63,13 @@ class FrameReader:
         if self._last[0] == i:
             return self._last[1]
         raw = self._raw(i)
-        if self.depth:
-            img = np.asarray(raw)
-        elif self.cam.encoding == "jpeg":
-            img = decode_jpeg(raw, self.path, i)
+        bgr = not self.depth and self.cam.color_order == "bgr"
+        if not self.depth and self.cam.encoding == "jpeg":
+            img = decode_jpeg(raw, self.path, i, swap_channels=bgr)
         else:
             img = np.asarray(raw)
-        if not self.depth and self.cam.color_order == "bgr":
-            img = img[..., ::-1]
+            if bgr:
+                img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
         if self.out_shape is not None and tuple(img.shape[:2]) != tuple(self.out_shape):
             h, w = self.out_shape
             interp = cv2.INTER_NEAREST if self.depth else cv2.INTER_AREA
