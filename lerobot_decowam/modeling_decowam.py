@@ -17,7 +17,6 @@ from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_va
 from .backbone.reference import (
     WEIGHTS_FILE,
     check_architecture,
-    file_sha256,
     load_backbone_into,
     read_backbone_config,
     read_backbone_weights,
@@ -26,6 +25,7 @@ from .backbone.reference import (
 from .cameras import camera_video, current_frame
 from .checkpoints import HUB_KWARGS, checkpoint_file, load_stage2_weights, save_paths_weights
 from .configuration_decowam import DecowamConfig
+from .hashing import file_sha256
 from .language import EMBEDDINGS_FILE, EMBEDDINGS_INFO, PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
 from .world_model import DecowamWorldModel

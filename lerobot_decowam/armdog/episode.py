@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..hashing import file_sha256
 from .align import (
     frames_in_gaps,
     hold_indices,
@@ -26,7 +27,7 @@ from .align import (
 )
 from .faults import CleanStream, Thresholds, clean_stream, frozen_samples
 from .frames import FrameReader, repeated_frames
-from .schema import RawEpisode, Rejected, file_sha256, read_episode
+from .schema import RawEpisode, Rejected, read_episode
 from .writer import (
     DIM,
     EXTRA_FEATURES,

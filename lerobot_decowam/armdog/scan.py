@@ -12,7 +12,8 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
-from .schema import Rejected, file_sha256, read_episode, recording_fingerprint
+from ..hashing import file_sha256
+from .schema import Rejected, read_episode, recording_fingerprint
 
 
 @dataclass

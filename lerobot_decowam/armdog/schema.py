@@ -114,11 +114,6 @@ def find_raw_files(raw_root: Path) -> list[Path]:
     return sorted(p for p in raw_root.rglob("*") if p.suffix in RAW_SUFFIXES and p.is_file())
 
 
-def file_sha256(path: Path) -> str:
-    with open(path, "rb") as fh:
-        return hashlib.file_digest(fh, "sha256").hexdigest()  # reads into one reused buffer
-
-
 def _attr(value):
     if isinstance(value, bytes):
         return value.decode("utf-8")

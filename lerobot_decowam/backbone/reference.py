@@ -7,7 +7,6 @@ every load re-reads the backbone and refuses one whose hash differs.
 
 from __future__ import annotations
 
-import hashlib
 import json
 from pathlib import Path
 
@@ -38,14 +37,6 @@ def resolve_backbone_dir(path_or_id: str, revision: str | None) -> tuple[Path, s
     local = Path(snapshot_download(repo_id=path_or_id, revision=revision, allow_patterns=[CONFIG_FILE, WEIGHTS_FILE]))
     # The Hub cache names each snapshot folder after the commit it resolved to.
     return local, local.name
-
-
-def file_sha256(path: Path, chunk_bytes: int = 16 << 20) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        while block := handle.read(chunk_bytes):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def read_backbone_config(backbone_dir: Path) -> dict:

@@ -173,6 +173,6 @@ def test_a_hub_id_backbone_resolves_from_the_hub_cache_with_its_revision(stage1_
     assert out.returncode == 0, out.stderr[-3000:]
     revision, digest = out.stdout.split()[-2:]
     assert revision == commit
-    from lerobot_decowam.backbone.reference import file_sha256
+    from lerobot_decowam.hashing import file_sha256
 
     assert digest == file_sha256(stage1_dir / "model.safetensors")
