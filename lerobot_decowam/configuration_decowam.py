@@ -66,6 +66,8 @@ class DecowamConfig(FastWAMConfig):
     text_encoder_kind: str | None = None
     # Hub ids or local copies of the paper preset's frozen parts.
     vae_model_id: str = WAN22_DIFFUSERS_MODEL_ID
+    # With `vae_kind=pretrained`: the VAE files' hash, recorded at the first build and verified at every later one.
+    vae_sha256: str | None = None
     tokenizer_model_id: str = WAN_T5_TOKENIZER_ID
     text_encoder_model_id: str = WAN22_DIFFUSERS_MODEL_ID
     # Precomputed per-task text contexts (a converted dataset's `meta/armdog/text_embeddings.safetensors`).

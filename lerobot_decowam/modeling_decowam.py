@@ -13,7 +13,7 @@ from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
 from lerobot.utils.constants import OBS_STATE
 from torch import Tensor
 
-from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_vae
+from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_vae, vae_weights_sha256
 from .backbone.reference import (
     WEIGHTS_FILE,
     check_architecture,
@@ -63,6 +63,8 @@ class DecowamPolicy(FastWAMPolicy):
             mot_checkpoint_mixed_attn=config.mot_checkpoint_mixed_attn,
         )
         vae = build_vae(config.vae_kind, config.vae_model_id, dtype, device)
+        if config.vae_kind == "pretrained":
+            self._pin_vae(config)
         text_encoder = (
             build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, device)
             if config.load_text_encoder
@@ -102,10 +104,29 @@ class DecowamPolicy(FastWAMPolicy):
 
     @staticmethod
     def _check_backbone(config: DecowamConfig) -> Path:
-        """Resolve `config.backbone_path` (recording its revision) and check its architecture."""
+        """Resolve `config.backbone_path` (recording its revision) and check its architecture and VAE."""
         backbone_dir, config.backbone_revision = resolve_backbone_dir(config.backbone_path, config.backbone_revision)
-        check_architecture(read_backbone_config(backbone_dir), config)
+        backbone_config = read_backbone_config(backbone_dir)
+        check_architecture(backbone_config, config)
+        theirs = backbone_config.get("vae_sha256")
+        if theirs is not None and config.vae_sha256 is not None and theirs != config.vae_sha256:
+            raise ValueError(
+                f"Backbone was trained on the VAE with sha256 {theirs}, but this config pins {config.vae_sha256}; "
+                "Stage 2 must see the backbone's latents."
+            )
+        config.vae_sha256 = config.vae_sha256 or theirs  # the VAE build then verifies its files against it
         return backbone_dir
+
+    @staticmethod
+    def _pin_vae(config: DecowamConfig) -> None:
+        """Record the pretrained VAE's hash, or refuse files that differ from the recorded one."""
+        digest = vae_weights_sha256(config.vae_model_id)
+        if config.vae_sha256 is not None and digest != config.vae_sha256:
+            raise ValueError(
+                f"VAE {config.vae_model_id} has sha256 {digest}, but this model was trained on {config.vae_sha256}; "
+                "the VAE's files changed since (refitted or replaced), so its latents are not the trained ones."
+            )
+        config.vae_sha256 = digest
 
     @staticmethod
     def _load_backbone(model: DecowamWorldModel, backbone_dir: Path, config: DecowamConfig) -> None:

@@ -7,7 +7,9 @@ evaluation) yields bit-identical weights without any file or network access.
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import torch
@@ -108,6 +110,25 @@ def build_vae(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanV
         vae = AutoencoderKLWan.from_pretrained(model_id, subfolder="vae", torch_dtype=dtype)
         return WanVideoVAE38(dtype=dtype, device=device, pretrained=vae)
     raise ValueError(f"Unknown `vae_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
+
+
+def vae_weights_sha256(model_id: str) -> str:
+    """sha256 over the files of the `vae/` folder of `model_id` (a local copy, or a Hub id from the cache).
+
+    It pins the latents a model was trained on: every file's name and content hash, in name order.
+    """
+    root = Path(model_id).expanduser()
+    if not root.is_dir():
+        from huggingface_hub import snapshot_download
+
+        root = Path(snapshot_download(repo_id=model_id, allow_patterns=["vae/*"]))
+    files = sorted(p for p in (root / "vae").glob("*") if p.is_file())
+    if not files:
+        raise FileNotFoundError(f"VAE {model_id} has no files in its vae/ folder; expected a diffusers VAE there.")
+    from ..hashing import file_sha256
+
+    listing = "".join(f"{p.name} {file_sha256(p)}\n" for p in files)
+    return hashlib.sha256(listing.encode()).hexdigest()
 
 
 def build_text_encoder(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanTextEncoder:

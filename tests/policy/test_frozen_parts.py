@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from lerobot_decowam.backbone.frozen_parts import (
@@ -10,6 +11,7 @@ from lerobot_decowam.backbone.frozen_parts import (
     build_tiny_text_encoder,
     build_tiny_vae,
     build_vae,
+    vae_weights_sha256,
 )
 
 
@@ -66,3 +68,28 @@ def test_fitted_tiny_vae_reconstructs_better_and_loads_with_standardized_latents
     with torch.no_grad():
         latents = loaded.encode(clips[:16])
     assert abs(latents.mean().item()) < 0.2 and 0.7 < latents.std().item() < 1.3
+
+
+def test_a_pretrained_vae_is_pinned_by_its_hash_through_both_stages(tmp_path):
+    from lerobot_decowam.modeling_decowam import DecowamPolicy
+
+    from .conftest import tiny_config
+
+    vae_dir = tmp_path / "vae_copy"
+    build_tiny_vae(torch.float32, "cpu").vae.save_pretrained(vae_dir / "vae")
+    frozen_vae = {"vae_kind": "pretrained", "vae_model_id": str(vae_dir)}
+    stage1 = DecowamPolicy(tiny_config(**frozen_vae))
+    assert stage1.config.vae_sha256 == vae_weights_sha256(str(vae_dir))
+    stage1.save_pretrained(tmp_path / "stage1")
+    stage2 = DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "stage1"), **frozen_vae))
+    assert stage2.config.vae_sha256 == stage1.config.vae_sha256
+    stage2.save_pretrained(tmp_path / "stage2")
+
+    refitted = build_tiny_vae(torch.float32, "cpu").vae
+    with torch.no_grad():
+        next(refitted.parameters()).add_(0.01)
+    refitted.save_pretrained(vae_dir / "vae")  # the same path, other weights
+    with pytest.raises(ValueError, match="VAE .* has sha256 .* but this model was trained on"):
+        DecowamPolicy.from_pretrained(tmp_path / "stage2")
+    with pytest.raises(ValueError, match="VAE .* has sha256 .* but this model was trained on"):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "stage1"), **frozen_vae))
