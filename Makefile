@@ -5,6 +5,8 @@ PY := $(VENV)/bin/python
 # `.python-version` selects Python 3.12 through pyenv where pyenv is present.
 PYTHON ?= $(shell command -v python3.12 || command -v python3)
 STAMP := $(VENV)/.installed
+# The legged-manipulator simulator; `--no-deps` because its metadata pins numpy<2 (see pyproject.toml).
+ROBOSUITE := robosuite==1.5.2
 
 .PHONY: install system-deps test demo benchmarks clean
 
@@ -15,6 +17,7 @@ $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -e ".[test]"
+	$(PY) -m pip install --quiet --no-deps $(ROBOSUITE)
 	@touch $(STAMP)
 
 # FFmpeg's shared libraries let torchcodec decode videos; MuJoCo renders headless through EGL.

@@ -1,0 +1,69 @@
+"""Run one episode of `LeggedPickPlace` under a stream of 14-D commands and log every sensor on the sim clock.
+
+At control step k (time t_k = k / CONTROL_HZ) the arm, gripper and base are sampled, the
+cameras every `camera_every` steps, then command k is logged at t_k and applied until t_k+1;
+after the last command one more sensor sample closes the episode. Commands are rounded to
+float32 before they are applied, so the logged commands replay the episode bit for bit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from . import interface
+from .raw_recorder import EpisodeLog
+from .task import CAMERAS, LeggedPickPlace
+
+
+def camera_intrinsics(fovy_deg: float, height: int, width: int) -> np.ndarray:
+    """(3, 3) pinhole matrix of a MuJoCo camera (square pixels, principal point at the centre)."""
+    f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
+    return np.array([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]])
+
+
+def _sense(task: LeggedPickPlace, log: EpisodeLog, with_cameras: bool) -> None:
+    t = task.time
+    log.add("arm", t, qpos=task.arm_qpos(), qvel=task.arm_qvel(), effort=task.arm_effort())
+    log.add("gripper", t, position=task.gripper_opening())
+    log.add("base", t, velocity=task.base_velocity(), pose=task.base_pose())
+    if with_cameras:
+        for camera in CAMERAS:
+            log.add(f"camera/{camera}", t, rgb=task.camera_image(camera))
+
+
+def record_rollout(
+    task: LeggedPickPlace, seed: int, commands: Iterable[np.ndarray], camera_every: int = 2
+) -> tuple[EpisodeLog, bool]:
+    """Reset to `seed`, apply `commands` (each (14,), read lazily) and return (log, success at the end).
+
+    `commands` may be a generator that reads the task (a privileged expert): it is advanced
+    only after the task has been reset and each step's sensors have been sampled.
+    """
+    if camera_every < 1:
+        raise ValueError(f"camera_every must be a positive number of control steps, got {camera_every}.")
+    task.reset_episode(seed)
+    log = EpisodeLog()
+    if task.camera_size is not None:
+        height, width = task.camera_size
+        model = task.sim.model
+        for camera in CAMERAS:
+            log.intrinsics[camera] = camera_intrinsics(model.cam_fovy[model.camera_name2id(camera)], height, width)
+    k = 0
+    for command in commands:
+        _sense(task, log, task.camera_size is not None and k % camera_every == 0)
+        command = np.asarray(command, dtype=np.float32)
+        if command.shape != (interface.DIM,):
+            raise ValueError(f"command {k} has shape {command.shape}; expected ({interface.DIM},).")
+        log.add(
+            "command",
+            task.time,
+            arm=command[interface.ARM],
+            gripper=command[interface.GRIPPER],
+            base_velocity=command[interface.BASE],
+        )
+        task.apply(command.astype(np.float64))
+        k += 1
+    _sense(task, log, task.camera_size is not None and k % camera_every == 0)
+    return log, task.is_success()

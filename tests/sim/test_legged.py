@@ -1,0 +1,211 @@
+"""The simulated legged manipulator: expert recordings through the ARMDOG converter, replay, and `lerobot-eval`.
+
+robosuite runs only in subprocesses: a robosuite render context in the pytest process breaks
+later ALOHA renders under EGL.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from lerobot_decowam.armdog.convert import ConvertConfig, convert
+from lerobot_decowam.armdog.schema import read_episode
+from lerobot_decowam.armdog.writer import VideoOptions
+from lerobot_decowam.sim.legged import interface
+
+from ..lerobot_cli import ENV, lerobot_eval, lerobot_train
+
+SEED = 7
+EPISODES = 2
+SIZE = (64, 80)
+FOLDER = "sim_short"
+REPO_ID = "local/legged_sim"
+
+
+def python(*args: str, cwd: Path) -> str:
+    """Run `python *args` in a subprocess; fail with the end of stderr; return stdout."""
+    result = subprocess.run([sys.executable, *args], capture_output=True, text=True, cwd=cwd, env=ENV, timeout=600)
+    assert result.returncode == 0, result.stderr[-4000:]
+    return result.stdout
+
+
+def streams(path: Path) -> dict[str, np.ndarray]:
+    """Every dataset of an HDF5 file by path."""
+    out: dict[str, np.ndarray] = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()]) if isinstance(obj, h5py.Dataset) else None)
+    return out
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> tuple[Path, dict]:
+    """Two expert episodes of the short variant, recorded by the CLI: (raw root, its JSON summary)."""
+    root = tmp_path_factory.mktemp("legged") / "raw"
+    out = python(
+        "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(root), "--episodes", str(EPISODES),
+        "--seed", str(SEED), "--camera-size", f"{SIZE[0]}x{SIZE[1]}", "--variant", "short", "--task-folder", FOLDER,
+        cwd=root.parent,
+    )  # fmt: skip
+    return root, json.loads(out)
+
+
+@pytest.fixture(scope="module")
+def converted(recorded, tmp_path_factory) -> tuple[Path, object]:
+    root, _ = recorded
+    output = tmp_path_factory.mktemp("legged_dataset") / "dataset"
+    config = ConvertConfig(
+        raw_root=root,
+        output_root=output,
+        repo_id=REPO_ID,
+        video=VideoOptions(vcodec="h264", preset="ultrafast"),
+        text_encoder="none",
+    )
+    return output, convert(config)
+
+
+def test_interface_maps_14d_to_robosuite_order_and_back():
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        action = np.zeros(interface.DIM)
+        action[interface.ARM] = rng.uniform(-2, 2, 6)
+        action[interface.GRIPPER] = rng.uniform(0, 1)
+        limits = np.array([interface.BASE_SPEED, interface.BASE_SPEED, interface.YAW_RATE])
+        action[interface.BASE] = rng.uniform(-1, 1, 3) * limits
+        assert np.allclose(interface.from_robosuite(interface.to_robosuite(action)), action)
+    action = np.zeros(interface.DIM)
+    action[interface.BASE] = (0.5, -0.25, 0.75)  # vx, vy, wz
+    action[interface.GRIPPER] = 1.0
+    rs = interface.to_robosuite(action)
+    assert rs[6:9].tolist() == [-0.25, 0.5, 0.75 / interface.YAW_RATE]  # robosuite: vy, vx, wz
+    assert rs[9] == -1.0  # open; +1 closes
+    action[10:] = 5.0  # padding is ignored
+    assert np.array_equal(interface.to_robosuite(action), rs)
+    with pytest.raises(ValueError, match=r"14-D action must have shape \(14,\), got \(10,\)"):
+        interface.to_robosuite(np.zeros(10))
+    with pytest.raises(ValueError, match=r"robosuite action must have shape \(10,\)"):
+        interface.from_robosuite(np.zeros(14))
+
+
+def test_expert_episodes_pass_the_strict_reader(recorded):
+    root, summary = recorded
+    assert summary["successes"] == EPISODES
+    paths = sorted((root / FOLDER).glob("*.hdf5"))
+    assert [p.name for p in paths] == [f"seed_{SEED + i:06d}.hdf5" for i in range(EPISODES)]
+    for path in paths:
+        episode = read_episode(path)
+        try:
+            assert episode.attrs["sim"] is True and episode.attrs["success"] is True
+            assert episode.attrs["schema_version"] == 1
+            assert sorted(episode.cameras) == ["head", "wrist"]
+            for camera in episode.cameras.values():
+                assert camera.shape == SIZE and camera.encoding == "raw"
+                assert np.allclose(np.diff(camera.t), 1 / 15)
+                frames = camera.rgb[()]
+                assert frames.std() > 10 and not np.array_equal(frames[0], frames[-1])
+            head, wrist = (episode.cameras[c].rgb[0] for c in ("head", "wrist"))
+            assert np.abs(head.astype(int) - wrist).mean() > 10
+            arm, command = episode.numeric["arm"], episode.numeric["command"]
+            assert np.allclose(np.diff(arm.t), 1 / 30) and arm.t[0] == 0.0
+            assert np.array_equal(command.t, arm.t[:-1])  # one clock: a command right after each sample
+            opening = episode.numeric["gripper"].data["position"]
+            assert opening[0] > 0.95 and opening.min() < 0.7 and opening[-1] > 0.95  # closes on the cube, reopens
+            assert np.abs(episode.numeric["base"].data["velocity"][:, :2]).max() > 0.1
+            assert set(episode.numeric["base"].data) == {"velocity", "pose"}
+        finally:
+            episode.close()
+
+
+def test_episodes_convert_to_a_14d_lerobot_dataset(recorded, converted):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root, _ = recorded
+    output, result = converted
+    assert (result.converted, result.quarantined) == (EPISODES, 0)
+    dataset = LeRobotDataset(REPO_ID, root=output, video_backend="pyav")
+    features = dataset.meta.features
+    for camera in ("head", "wrist"):
+        assert tuple(features[f"observation.images.{camera}"]["shape"]) == (*SIZE, 3)
+    assert tuple(features["observation.state"]["shape"]) == tuple(features["action"]["shape"]) == (14,)
+    assert features["action"]["names"] == interface.NAMES
+    assert dataset.fps == 15 and dataset.num_episodes == EPISODES
+    table = dataset.hf_dataset.with_format("numpy")[:]
+    episode = table["episode_index"] == 0
+    state, action = table["observation.state"][episode], table["action"][episode]
+    assert not state[:, 10:].any() and not action[:, 10:].any()
+
+    # The dataset's action at frame k is the raw command at t = k / 15: every second 30 Hz command.
+    raw = streams(root / FOLDER / f"seed_{SEED:06d}.hdf5")
+    commanded = np.concatenate([raw["command/arm"], raw["command/gripper"][:, None], raw["command/base_velocity"]], 1)
+    assert np.allclose(action[:, :10], commanded[::2][: len(action)])
+    # The measured base velocity follows the command in the same units (m/s, rad/s).
+    moving = np.abs(action[:, 7:9]).max(1) > 0.1
+    assert moving.sum() > 10
+    assert np.abs(state[moving, 7:9]).max() > 0.1
+    assert np.abs(state[:, 7:10] - action[:, 7:10]).mean(0).max() < 0.03
+
+
+def test_replaying_the_commands_from_the_seed_reproduces_the_episode(recorded, tmp_path):
+    root, _ = recorded
+    source = root / FOLDER / f"seed_{SEED:06d}.hdf5"
+    original = streams(source)
+    replay = ["-m", "lerobot_decowam.sim.legged.replay", "--raw-file", str(source), "--seed", str(SEED)]
+    out = json.loads(python(*replay, "--variant", "short", "--out", str(tmp_path / "full.hdf5"), cwd=tmp_path))
+    assert out["success"] is True
+    full = streams(tmp_path / "full.hdf5")
+    assert sorted(full) == sorted(original)
+    for key in original:
+        assert np.array_equal(full[key], original[key]), key
+
+    # Stopped while the cube is still being carried, the same commands do not succeed.
+    steps = 150
+    part_file = tmp_path / "part.hdf5"
+    out = python(*replay, "--variant", "short", "--out", str(part_file), "--steps", str(steps), cwd=tmp_path)
+    assert json.loads(out)["success"] is False
+    part = streams(part_file)
+    assert np.array_equal(part["command/arm"], original["command/arm"][:steps])
+    assert np.array_equal(part["arm/qpos"], original["arm/qpos"][: steps + 1])
+    with h5py.File(part_file, "r") as f:
+        assert not f.attrs["success"]
+
+
+def test_gym_env_renders_after_another_simulation_is_freed_and_tracks_base_commands(tmp_path):
+    script = """
+import gc, json, numpy as np
+from lerobot_decowam.sim.legged.gym_env import LeggedPickPlaceEnv
+keep = LeggedPickPlaceEnv("short", 64, 80)
+before = keep.reset(seed=3)[0]["pixels"]
+other = LeggedPickPlaceEnv("short", 64, 80)
+other.reset(seed=4)
+other.close(); del other; gc.collect()
+obs = keep.reset(seed=3)[0]
+same = {c: bool(np.array_equal(before[c], obs["pixels"][c])) and float(before[c].std()) > 10 for c in before}
+action = obs["agent_pos"].astype(np.float64)
+action[7:10] = (0.3, -0.2, 0.6)  # vx m/s, vy m/s, wz rad/s in the body frame
+for _ in range(8):
+    obs = keep.step(action)[0]
+print(json.dumps({"same": same, "velocity": obs["agent_pos"][7:10].tolist(), "shape": list(obs["agent_pos"].shape)}))
+"""
+    out = json.loads(python("-c", script, cwd=tmp_path))
+    assert out["same"] == {"head": True, "wrist": True}
+    assert out["shape"] == [14]
+    assert np.allclose(out["velocity"], [0.3, -0.2, 0.6], atol=0.03)
+
+
+def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted, tmp_path):
+    dataset, _ = converted
+    checkpoint, log = lerobot_train(dataset, REPO_ID, tmp_path / "train")
+    assert "loss_action" in log
+    lerobot_eval(
+        checkpoint, tmp_path / "eval", "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0",
+        "--env.episode_length=6", f"--env.observation_height={SIZE[0]}", f"--env.observation_width={SIZE[1]}",
+    )  # fmt: skip
+    overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 1
+    assert 0.0 <= overall["pc_success"] <= 100.0
