@@ -45,9 +45,11 @@ def accelerate_train(
     return output / "checkpoints" / "last" / "pretrained_model", log
 
 
-def lerobot_eval(checkpoint: Path, output: Path, *env_args: str) -> str:
+def lerobot_eval(checkpoint: Path, output: Path, *env_args: str, episodes: int = 1, batch_size: int = 1) -> str:
+    """Evaluate in a subprocess; `batch_size` > 1 runs LeRobot's asynchronous vector env (one process per env)."""
     return run(
         [sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint}", *env_args,
-         "--eval.n_episodes=1", "--eval.batch_size=1", "--policy.device=cpu", f"--output_dir={output}"],
+         f"--eval.n_episodes={episodes}", f"--eval.batch_size={batch_size}", "--policy.device=cpu",
+         f"--output_dir={output}"],
         cwd=output.parent,
     )  # fmt: skip

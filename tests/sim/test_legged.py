@@ -202,10 +202,13 @@ def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted
     dataset, _ = converted
     checkpoint, log = lerobot_train(dataset, REPO_ID, tmp_path / "train")
     assert "loss_action" in log
+    # Two episodes at once: LeRobot's asynchronous vector env, whose worker processes only unpickle the config.
     lerobot_eval(
         checkpoint, tmp_path / "eval", "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0",
         "--env.episode_length=6", f"--env.observation_height={SIZE[0]}", f"--env.observation_width={SIZE[1]}",
+        episodes=2, batch_size=2,
     )  # fmt: skip
     overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
-    assert overall["n_episodes"] == 1
+    assert overall["n_episodes"] == 2
     assert 0.0 <= overall["pc_success"] <= 100.0
+    assert len(overall["video_paths"]) == 2 and all((tmp_path / p).stat().st_size > 0 for p in overall["video_paths"])

@@ -1,20 +1,40 @@
 """`--env.type=armdog_sim`: LeRobot's environment config for the simulated legged manipulator.
 
 Imported at plugin discovery, so it must stay light: it names the gym module and ids as
-strings and never imports robosuite. `lerobot-eval` imports `gym_env` (`package_name`) only
-when it creates the environment.
+strings and never imports robosuite. It also registers the gymnasium ids, with the env class
+as a lazy entry point: every process that loads this config then knows them, including the
+worker processes of LeRobot's asynchronous vector env (`--eval.batch_size` > 1), which
+unpickle the config but never import `gym_env` themselves.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 DIM = 14  # the project's action and state size (see `interface`; not imported to keep this module light)
 CAMERAS = ("head", "wrist")
+POLICY_HZ = 15
+NAMESPACE = "armdog_sim"
+TASKS = {"PickPlace-v0": "transport", "PickPlaceShort-v0": "short"}
+DEFAULT_MAX_STEPS = 300  # 20 s; the expert needs about 13 s
+
+
+def register_envs() -> None:
+    """Register every task id under the `armdog_sim` namespace (idempotent; imports no simulator)."""
+    for name, variant in TASKS.items():
+        env_id = f"{NAMESPACE}/{name}"
+        if env_id not in gym.registry:
+            gym.register(
+                id=env_id,
+                entry_point="lerobot_decowam.sim.legged.gym_env:LeggedPickPlaceEnv",
+                max_episode_steps=DEFAULT_MAX_STEPS,
+                kwargs={"variant": variant},
+            )
 
 
 @EnvConfig.register_subclass("armdog_sim")
@@ -23,7 +43,7 @@ class ArmdogSimEnv(EnvConfig):
     """Mobile pick-and-place with robosuite's floating Spot; `task` is `PickPlace-v0` or `PickPlaceShort-v0`."""
 
     task: str | None = "PickPlace-v0"
-    fps: int = 15
+    fps: int = POLICY_HZ
     episode_length: int = 300
     observation_height: int = 96
     observation_width: int = 128
@@ -43,8 +63,10 @@ class ArmdogSimEnv(EnvConfig):
     )
 
     def __post_init__(self):
-        if self.fps != 15:
-            raise ValueError(f"--env.fps must be 15, the rate the simulator steps the policy at; got {self.fps}.")
+        if self.fps != POLICY_HZ:
+            raise ValueError(
+                f"--env.fps must be {POLICY_HZ}, the rate the simulator steps the policy at; got {self.fps}."
+            )
         for camera in CAMERAS:
             self.features[f"pixels/{camera}"] = PolicyFeature(
                 type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
@@ -56,7 +78,7 @@ class ArmdogSimEnv(EnvConfig):
 
     @property
     def gym_id(self) -> str:
-        return f"armdog_sim/{self.task}"
+        return f"{NAMESPACE}/{self.task}"
 
     @property
     def gym_kwargs(self) -> dict:
@@ -66,3 +88,6 @@ class ArmdogSimEnv(EnvConfig):
             "render_mode": self.render_mode,
             "max_episode_steps": self.episode_length,
         }
+
+
+register_envs()

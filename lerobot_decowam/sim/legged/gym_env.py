@@ -7,8 +7,8 @@ Observation: `{"pixels": {"head": (H, W, 3) uint8, "wrist": (H, W, 3) uint8}, "a
 success (`info["is_success"]`); `max_episode_steps` (a `gym.make` argument) truncates it.
 `reset(seed=s)` gives the same initial layout as recording with seed s.
 
-Importing this module registers `armdog_sim/PickPlace-v0` (transport variant) and
-`armdog_sim/PickPlaceShort-v0` (short variant) with gymnasium.
+The gymnasium ids `armdog_sim/PickPlace-v0` (transport variant) and
+`armdog_sim/PickPlaceShort-v0` (short variant) are registered by `env_config`.
 """
 
 from __future__ import annotations
@@ -20,12 +20,8 @@ import numpy as np
 from gymnasium import spaces
 
 from . import interface
+from .env_config import POLICY_HZ  # importing env_config registers the gymnasium ids
 from .task import CAMERAS, CONTROL_HZ, INSTRUCTION, LeggedPickPlace
-
-POLICY_HZ = 15
-NAMESPACE = "armdog_sim"
-TASKS = {"PickPlace-v0": "transport", "PickPlaceShort-v0": "short"}
-DEFAULT_MAX_STEPS = 300  # 20 s; the expert needs about 13 s
 
 
 class LeggedPickPlaceEnv(gym.Env):
@@ -43,7 +39,9 @@ class LeggedPickPlaceEnv(gym.Env):
         if render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}.")
         self.render_mode = render_mode
+        # LeRobot's eval reads both from every sub-env; in an async vector env a missing one stops the worker.
         self.task_description = INSTRUCTION
+        self.task = variant
         self._size = (int(observation_height), int(observation_width))
         self._task = LeggedPickPlace(variant, camera_size=self._size)
         self._substeps = CONTROL_HZ // POLICY_HZ
@@ -93,19 +91,3 @@ class LeggedPickPlaceEnv(gym.Env):
 
     def close(self) -> None:
         self._task.close()
-
-
-def register_envs() -> None:
-    """Register every task id under the `armdog_sim` namespace (idempotent)."""
-    for name, variant in TASKS.items():
-        env_id = f"{NAMESPACE}/{name}"
-        if env_id not in gym.registry:
-            gym.register(
-                id=env_id,
-                entry_point=f"{__name__}:LeggedPickPlaceEnv",
-                max_episode_steps=DEFAULT_MAX_STEPS,
-                kwargs={"variant": variant},
-            )
-
-
-register_envs()
