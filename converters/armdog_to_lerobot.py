@@ -173,9 +173,9 @@ def main(argv: list[str] | None = None) -> int:
     if not summary.ok:
         return 1
     if args.push_to_hub and summary.merged:
-        from lerobot.datasets.lerobot_dataset import LeRobotDataset
+        from lerobot_decowam.armdog.hub import push_or_report
 
-        LeRobotDataset(args.repo_id, root=args.output_root).push_to_hub()
+        return push_or_report(args.output_root, args.repo_id)
     return 0
 
 
