@@ -62,9 +62,9 @@ class DecowamPolicy(FastWAMPolicy):
             mixtures={"video": video_expert, "action": action_expert},
             mot_checkpoint_mixed_attn=config.mot_checkpoint_mixed_attn,
         )
-        vae = build_vae(config.vae_kind, config.vae_model_id, dtype, device)
         if config.vae_kind == "pretrained":
             self._pin_vae(config)
+        vae = build_vae(config.vae_kind, config.vae_model_id, dtype, device)
         text_encoder = (
             build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, device)
             if config.load_text_encoder

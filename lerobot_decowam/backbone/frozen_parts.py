@@ -121,7 +121,12 @@ def vae_weights_sha256(model_id: str) -> str:
     if not root.is_dir():
         from huggingface_hub import snapshot_download
 
-        root = Path(snapshot_download(repo_id=model_id, allow_patterns=["vae/*"]))
+        try:
+            root = Path(snapshot_download(repo_id=model_id, allow_patterns=["vae/*"]))
+        except Exception as exc:  # invalid id, offline, missing or private repository
+            raise FileNotFoundError(
+                f"VAE {model_id} is not a local folder and could not be fetched from the Hub ({type(exc).__name__})."
+            ) from exc
     files = sorted(p for p in (root / "vae").glob("*") if p.is_file())
     if not files:
         raise FileNotFoundError(f"VAE {model_id} has no files in its vae/ folder; expected a diffusers VAE there.")

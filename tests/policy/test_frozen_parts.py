@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import pytest
 import torch
 
@@ -93,3 +95,6 @@ def test_a_pretrained_vae_is_pinned_by_its_hash_through_both_stages(tmp_path):
         DecowamPolicy.from_pretrained(tmp_path / "stage2")
     with pytest.raises(ValueError, match="VAE .* has sha256 .* but this model was trained on"):
         DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "stage1"), **frozen_vae))
+    shutil.rmtree(vae_dir)
+    with pytest.raises(FileNotFoundError, match="is not a local folder and could not be fetched from the Hub"):
+        DecowamPolicy.from_pretrained(tmp_path / "stage2")
