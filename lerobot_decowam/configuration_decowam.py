@@ -72,6 +72,9 @@ class DecowamConfig(FastWAMConfig):
     text_encoder_model_id: str = WAN22_DIFFUSERS_MODEL_ID
     # Precomputed per-task text contexts (a converted dataset's `meta/armdog/text_embeddings.safetensors`).
     text_embeddings_path: str | None = None
+    # `lerobot-eval` then writes the imagined future beside each rollout (`pred_episode_*.mp4`); acting
+    # also denoises the video tokens, at their cost, with unchanged actions.
+    save_predicted_video: bool = False
 
     # Stage-2 path switches (the paper's ablation rows).
     use_adapters: bool = True

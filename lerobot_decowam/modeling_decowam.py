@@ -25,6 +25,7 @@ from .backbone.reference import (
 from .cameras import camera_video, current_frame
 from .checkpoints import HUB_KWARGS, checkpoint_file, load_stage2_weights, save_paths_weights
 from .configuration_decowam import DecowamConfig
+from .evaluation.imagined_video import imagined_timeline, video_frames
 from .hashing import file_sha256
 from .language import EMBEDDINGS_FILE, EMBEDDINGS_INFO, PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
@@ -48,6 +49,7 @@ class DecowamPolicy(FastWAMPolicy):
             table.check_compatible(config)
         encoder = self.model.encode_prompt if self.model.text_encoder is not None else None
         self.prompt_contexts = PromptContexts(config.prompt_template, encoder, table)
+        self.last_predicted_latents: Tensor | None = None  # read by `lerobot-eval` (see `imagined_video`)
 
     # ---- construction -------------------------------------------------------------------------
 
@@ -255,9 +257,40 @@ class DecowamPolicy(FastWAMPolicy):
     @torch.no_grad()
     def predict_video(self, batch: dict[str, Tensor]) -> Tensor:
         """The future RGB frames `[B, T, 3, H, W]` in [0, 1] (T = model frames - 1, 8 for the paper)."""
+        frames, _ = self._sample_joint(batch)
+        return frames[:, 1:]
+
+    def _sample_joint(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor]:
+        """(frames `[B, T, 3, H, W]` with the current one first, actions `[B, K, A]`) on the batch's device."""
         self.eval()
         image, context, mask, state = self._deployment_inputs(batch)
-        frames, _ = self.model.sample_joint(
+        frames, actions = self.model.sample_joint(
             image, context, mask, state, num_video_frames=self.config.model_video_frames, **self._sampling_kwargs()
         )
-        return frames[:, 1:].to(device=batch_device(batch))
+        device = batch_device(batch)
+        return frames.to(device=device), actions.to(device=device, dtype=torch.float32)
+
+    def reset(self) -> None:
+        super().reset()
+        self.last_predicted_latents = None
+
+    @torch.no_grad()
+    def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        """FastWAM's chunked `select_action`; with `save_predicted_video`, chunks come from the joint sampler.
+
+        Its actions equal the action-only sampler's (same noise), so saving the imagined
+        video changes what is recorded, not what the robot does; it costs the video denoising.
+        """
+        if not self.config.save_predicted_video:
+            return super().select_action(batch, **kwargs)
+        if len(self._action_queue) == 0:
+            frames, actions = self._sample_joint(batch)
+            steps = self.config.n_action_steps
+            self._action_queue.extend(actions[:, :steps].transpose(0, 1))
+            self.last_predicted_latents = imagined_timeline(frames, self.config.action_horizon, steps)
+        return self._action_queue.popleft()
+
+    @torch.no_grad()
+    def decode_predicted_latents(self, predicted: Tensor) -> Tensor:
+        """`lerobot-eval`'s hook: a rollout's imagined frames `[B, 3, T, H, W]` as `[T, H, B * W, 3]` uint8."""
+        return video_frames(predicted)

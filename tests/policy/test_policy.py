@@ -94,6 +94,33 @@ def test_predict_video_returns_eight_future_frames_in_unit_range(stage1_dir):
     assert frames.min() >= 0.0 and frames.max() <= 1.0
 
 
+def test_saving_the_imagined_video_keeps_the_actions_and_lays_out_each_executed_step(stage1_dir):
+    from lerobot_decowam.evaluation.imagined_video import imagined_timeline
+
+    obs = live_batch(batch=2)
+    plain = perturb_paths(_stage2(stage1_dir, n_action_steps=12))
+    plain.reset()
+    expected = torch.stack([plain.select_action(obs) for _ in range(12)])
+    assert plain.last_predicted_latents is None
+    imagining = _stage2(stage1_dir, n_action_steps=12, save_predicted_video=True)
+    imagining.load_state_dict(plain.state_dict())
+    imagining.reset()
+    actions = [imagining.select_action(obs)]
+    timeline = imagining.last_predicted_latents
+    assert timeline.shape == (2, 3, 12, 64, 64)
+    actions += [imagining.select_action(obs) for _ in range(11)]
+    torch.testing.assert_close(torch.stack(actions), expected, atol=1e-4, rtol=0)
+    # 48 actions span 8 predicted frames: steps 0-2 show the current frame, 3-8 the first prediction, ...
+    frames = imagining.predict_video(obs)
+    torch.testing.assert_close(timeline[:, :, 5], frames[:, 0], atol=1e-5, rtol=0)
+    torch.testing.assert_close(timeline[:, :, 11], frames[:, 1], atol=1e-5, rtol=0)
+    index = imagined_timeline(torch.arange(9.0).view(1, 9, 1, 1, 1).expand(1, 9, 3, 1, 1), 48, 48)[0, 0, :, 0, 0]
+    assert index[:10].tolist() == [0, 0, 0, 1, 1, 1, 1, 1, 1, 2] and index[-1] == 8
+    video = imagining.decode_predicted_latents(timeline)
+    assert video.dtype == torch.uint8 and video.shape == (12, 64, 128, 3)
+    assert torch.equal(video[:, :, 64:], (timeline[1].permute(1, 2, 3, 0) * 255).round().to(torch.uint8))
+
+
 def test_batched_prediction_matches_one_sample(stage1_dir):
     policy = _stage2(stage1_dir)
     obs = live_batch()

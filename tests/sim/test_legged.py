@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import av
 import h5py
 import numpy as np
 import pytest
@@ -206,9 +207,14 @@ def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted
     lerobot_eval(
         checkpoint, tmp_path / "eval", "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0",
         "--env.episode_length=6", f"--env.observation_height={SIZE[0]}", f"--env.observation_width={SIZE[1]}",
-        episodes=2, batch_size=2,
+        "--policy.save_predicted_video=true", episodes=2, batch_size=2,
     )  # fmt: skip
     overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
     assert overall["n_episodes"] == 2
     assert 0.0 <= overall["pc_success"] <= 100.0
     assert len(overall["video_paths"]) == 2 and all((tmp_path / p).stat().st_size > 0 for p in overall["video_paths"])
+    # The imagined future: one chunk of 48 steps for both environments side by side, at the model's 64x64.
+    (predicted,) = overall["predicted_video_paths"]
+    with av.open(str(tmp_path / predicted)) as container:
+        frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(video=0)]
+    assert len(frames) == 48 and frames[0].shape == (64, 128, 3)
