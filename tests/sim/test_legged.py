@@ -52,7 +52,7 @@ def recorded(tmp_path_factory) -> tuple[Path, dict]:
     out = python(
         "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(root), "--episodes", str(EPISODES),
         "--seed", str(SEED), "--camera-size", f"{SIZE[0]}x{SIZE[1]}", "--variant", "short", "--task-folder", FOLDER,
-        cwd=root.parent,
+        "--depth", cwd=root.parent,
     )  # fmt: skip
     return root, json.loads(out)
 
@@ -110,6 +110,10 @@ def test_expert_episodes_pass_the_strict_reader(recorded):
                 assert np.allclose(np.diff(camera.t), 1 / 15)
                 frames = camera.rgb[()]
                 assert frames.std() > 10 and not np.array_equal(frames[0], frames[-1])
+            head_depth = episode.cameras["head"].depth[()]
+            assert head_depth.dtype == np.uint16 and head_depth.shape == (len(episode.cameras["head"].t), *SIZE)
+            assert 300 < np.median(head_depth) < 3000  # millimetres: the table and the cube below the mast
+            assert not np.array_equal(head_depth[0], head_depth[-1])  # the arm moves through the view
             head, wrist = (episode.cameras[c].rgb[0] for c in ("head", "wrist"))
             assert np.abs(head.astype(int) - wrist).mean() > 10
             arm, command = episode.numeric["arm"], episode.numeric["command"]
@@ -150,6 +154,25 @@ def test_episodes_convert_to_a_14d_lerobot_dataset(recorded, converted):
     assert moving.sum() > 10
     assert np.abs(state[moving, 7:9]).max() > 0.1
     assert np.abs(state[:, 7:10] - action[:, 7:10]).mean(0).max() < 0.03
+
+
+def test_recorded_depth_converts_when_asked(recorded, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root, _ = recorded
+    config = ConvertConfig(
+        raw_root=root,
+        output_root=tmp_path / "with_depth",
+        repo_id=REPO_ID,
+        depth=True,
+        video=VideoOptions(vcodec="h264", preset="ultrafast"),
+        text_encoder="none",
+    )
+    assert convert(config).quarantined == 0
+    dataset = LeRobotDataset(REPO_ID, root=config.output_root, video_backend="pyav")
+    for camera in ("head", "wrist"):
+        assert tuple(dataset.meta.features[f"observation.images.{camera}_depth"]["shape"]) == (*SIZE, 1)
+    assert tuple(dataset[0]["observation.images.head_depth"].shape) == (1, *SIZE)
 
 
 def test_replaying_the_commands_from_the_seed_reproduces_the_episode(recorded, tmp_path):

@@ -55,7 +55,7 @@ def write_raw_episode(
     robot_type: str,
     sim: bool = True,
 ) -> Path:
-    """Write `log` to `path` (parents created); numeric data as float32, frames as raw uint8 RGB."""
+    """Write `log` to `path` (parents created); numeric data as float32, frames as raw uint8 RGB, depth as uint16 mm."""
     path = Path(path)
     missing = [s for s in NUMERIC_STREAMS if s not in log.samples] + ([] if log.cameras() else ["camera/*"])
     if missing:
@@ -80,6 +80,13 @@ def write_raw_episode(
             rgb = group.create_dataset("rgb", data=frames, chunks=(1, *frames.shape[1:]))
             rgb.attrs["encoding"] = "raw"
             rgb.attrs["color_order"] = "rgb"
+            if "depth" in log.samples[f"camera/{name}"]:
+                depth = log.array(f"camera/{name}", "depth")
+                if depth.dtype != np.uint16 or depth.shape != frames.shape[:3]:
+                    raise ValueError(
+                        f"camera {name} depth is {depth.dtype} {depth.shape}; expected uint16 {frames.shape[:3]}."
+                    )
+                group.create_dataset("depth", data=depth, chunks=(1, *depth.shape[1:]))
             if name in log.intrinsics:
                 group.create_dataset("intrinsics", data=np.asarray(log.intrinsics[name], dtype=np.float64))
         for stream, keys in NUMERIC_STREAMS.items():

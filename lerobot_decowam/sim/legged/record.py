@@ -1,7 +1,7 @@
 """Record expert demonstrations of the simulated legged manipulator as raw ARMDOG episodes.
 
     python -m lerobot_decowam.sim.legged.record --raw-root DIR --episodes N --seed S \\
-        [--camera-size HxW] [--task-folder NAME] [--variant transport|short] [--camera-hz 15|30]
+        [--camera-size HxW] [--task-folder NAME] [--variant transport|short] [--camera-hz 15|30] [--depth]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
@@ -46,6 +46,7 @@ def record_episodes(
     task_folder: str | None = None,
     variant: str = "transport",
     camera_hz: int = 15,
+    depth: bool = False,
 ) -> list[dict]:
     """Record `episodes` expert episodes; return one summary per episode (path, seed, success, steps, seconds)."""
     from .expert import Expert
@@ -62,7 +63,7 @@ def record_episodes(
         for i in tqdm(range(episodes), desc="record", unit="episode"):
             started = time.perf_counter()
             episode_seed = seed + i
-            log, success = record_rollout(task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz)
+            log, success = record_rollout(task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth)
             path = write_raw_episode(
                 episode_path(raw_root, folder, episode_seed),
                 log,
@@ -94,11 +95,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--task-folder", default=None, help="default: sim_pick_place_<variant>")
     parser.add_argument("--variant", choices=("transport", "short"), default="transport")
     parser.add_argument("--camera-hz", type=int, choices=(15, 30), default=15, help="camera frame rate")
+    parser.add_argument("--depth", action="store_true", help="also record each camera's depth (uint16 mm)")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}.")
     summaries = record_episodes(
-        args.raw_root, args.episodes, args.seed, args.camera_size, args.task_folder, args.variant, args.camera_hz
+        args.raw_root,
+        args.episodes,
+        args.seed,
+        args.camera_size,
+        args.task_folder,
+        args.variant,
+        args.camera_hz,
+        args.depth,
     )
     successes = sum(s["success"] for s in summaries)
     print(json.dumps({"episodes": summaries, "successes": successes}, indent=1))

@@ -11,6 +11,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 from robosuite.utils.binding_utils import MjRenderContextOffscreen, MjSim
+from robosuite.utils.camera_utils import get_real_depth_map
+
+DEPTH_MAX_MM = np.iinfo(np.uint16).max  # farther points (the far plane) saturate here
 
 
 class OwnedContext(MjRenderContextOffscreen):
@@ -56,3 +59,10 @@ def attach_context(sim: MjSim, device_id: int = -1, fast: bool = True) -> OwnedC
 def render_rgb(sim: MjSim, camera: str, height: int, width: int) -> np.ndarray:
     """(height, width, 3) uint8 image of `camera`, top row first."""
     return np.ascontiguousarray(sim.render(width=width, height=height, camera_name=camera)[::-1])
+
+
+def render_rgbd(sim: MjSim, camera: str, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """`camera`'s (height, width, 3) uint8 image and (height, width) uint16 depth in millimetres, one render."""
+    rgb, depth = sim.render(width=width, height=height, camera_name=camera, depth=True)
+    millimetres = np.round(get_real_depth_map(sim, depth[::-1]) * 1000.0)
+    return np.ascontiguousarray(rgb[::-1]), np.clip(millimetres, 0, DEPTH_MAX_MM).astype(np.uint16)

@@ -21,8 +21,8 @@ from . import interface
 from .raw_recorder import write_raw_episode
 
 
-def read_commands(path: Path) -> tuple[np.ndarray, tuple[int, int], float, float, str, str]:
-    """(commands (N, 14), camera (H, W), camera period, command period, instruction, robot type) of a raw file."""
+def read_commands(path: Path) -> tuple[np.ndarray, tuple[int, int], float, float, bool, str, str]:
+    """(commands (N, 14), camera (H, W), camera period, command period, has depth, instruction, robot type)."""
     with h5py.File(path, "r") as f:
         cmd = f["command"]
         commands = np.zeros((len(cmd["t"]), interface.DIM), dtype=np.float32)
@@ -33,7 +33,8 @@ def read_commands(path: Path) -> tuple[np.ndarray, tuple[int, int], float, float
         size = tuple(int(v) for v in head["rgb"].shape[1:3])
         camera_period = float(np.median(np.diff(head["t"][()])))
         command_period = float(np.median(np.diff(cmd["t"][()])))
-        return commands, size, camera_period, command_period, f.attrs["instruction"], f.attrs["robot_type"]
+        depth = "depth" in head
+        return commands, size, camera_period, command_period, depth, f.attrs["instruction"], f.attrs["robot_type"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,11 +51,11 @@ def main(argv: list[str] | None = None) -> int:
     from .rollout import record_rollout
     from .task import LeggedPickPlace
 
-    commands, size, camera_period, command_period, instruction, robot_type = read_commands(args.raw_file)
+    commands, size, camera_period, command_period, depth, instruction, robot_type = read_commands(args.raw_file)
     commands = commands[: args.steps]
     task = LeggedPickPlace(args.variant, camera_size=size)
     try:
-        log, success = record_rollout(task, args.seed, commands, round(camera_period / command_period))
+        log, success = record_rollout(task, args.seed, commands, round(camera_period / command_period), depth)
     finally:
         task.close()
     write_raw_episode(

@@ -23,20 +23,26 @@ def camera_intrinsics(fovy_deg: float, height: int, width: int) -> np.ndarray:
     return np.array([[f, 0.0, width / 2], [0.0, f, height / 2], [0.0, 0.0, 1.0]])
 
 
-def _sense(task: LeggedPickPlace, log: EpisodeLog, with_cameras: bool) -> None:
+def _sense(task: LeggedPickPlace, log: EpisodeLog, with_cameras: bool, depth: bool) -> None:
     t = task.time
     log.add("arm", t, qpos=task.arm_qpos(), qvel=task.arm_qvel(), effort=task.arm_effort())
     log.add("gripper", t, position=task.gripper_opening())
     log.add("base", t, velocity=task.base_velocity(), pose=task.base_pose())
     if with_cameras:
         for camera in CAMERAS:
-            log.add(f"camera/{camera}", t, rgb=task.camera_image(camera))
+            if depth:
+                rgb, millimetres = task.camera_rgbd(camera)
+                log.add(f"camera/{camera}", t, rgb=rgb, depth=millimetres)
+            else:
+                log.add(f"camera/{camera}", t, rgb=task.camera_image(camera))
 
 
 def record_rollout(
-    task: LeggedPickPlace, seed: int, commands: Iterable[np.ndarray], camera_every: int = 2
+    task: LeggedPickPlace, seed: int, commands: Iterable[np.ndarray], camera_every: int = 2, depth: bool = False
 ) -> tuple[EpisodeLog, bool]:
     """Reset to `seed`, apply `commands` (each (14,), read lazily) and return (log, success at the end).
+
+    With `depth`, every camera sample also carries a uint16 depth image in millimetres.
 
     `commands` may be a generator that reads the task (a privileged expert): it is advanced
     only after the task has been reset and each step's sensors have been sampled.
@@ -52,7 +58,7 @@ def record_rollout(
             log.intrinsics[camera] = camera_intrinsics(model.cam_fovy[model.camera_name2id(camera)], height, width)
     k = 0
     for command in commands:
-        _sense(task, log, task.camera_size is not None and k % camera_every == 0)
+        _sense(task, log, task.camera_size is not None and k % camera_every == 0, depth)
         command = np.asarray(command, dtype=np.float32)
         if command.shape != (interface.DIM,):
             raise ValueError(f"command {k} has shape {command.shape}; expected ({interface.DIM},).")
@@ -65,5 +71,5 @@ def record_rollout(
         )
         task.apply(command.astype(np.float64))
         k += 1
-    _sense(task, log, task.camera_size is not None and k % camera_every == 0)
+    _sense(task, log, task.camera_size is not None and k % camera_every == 0, depth)
     return log, task.is_success()

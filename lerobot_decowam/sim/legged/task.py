@@ -36,7 +36,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements, new_eleme
 
 from . import interface
 from .layout import VARIANTS, Layout, sample_layout
-from .rendering import attach_context, render_rgb
+from .rendering import attach_context, render_rgb, render_rgbd
 
 CONTROL_HZ = 30  # two control steps per 15 Hz policy step; 20 physics steps of 1/600 s each
 PHYSICS_DT = 1.0 / 600.0  # robosuite's default 1/500 s does not divide 1/30 s
@@ -284,11 +284,18 @@ class LeggedPickPlace(Lift):
 
     def camera_image(self, camera: str) -> np.ndarray:
         """(H, W, 3) uint8 image of `camera` ("head" or "wrist")."""
+        return render_rgb(self.sim, self._checked_camera(camera), *self.camera_size)
+
+    def camera_rgbd(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
+        """(H, W, 3) uint8 image and (H, W) uint16 depth in millimetres of `camera`, from one render."""
+        return render_rgbd(self.sim, self._checked_camera(camera), *self.camera_size)
+
+    def _checked_camera(self, camera: str) -> str:
         if self.camera_size is None:
             raise RuntimeError("this task was created with camera_size=None; rendering is off.")
         if camera not in CAMERAS:
             raise ValueError(f"camera must be one of {CAMERAS}, got {camera!r}.")
-        return render_rgb(self.sim, camera, *self.camera_size)
+        return camera
 
     def touches_cube(self) -> bool:
         m, d = self.sim.model, self.sim.data
