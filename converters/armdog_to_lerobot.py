@@ -19,6 +19,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # run from a check
 from lerobot_decowam.armdog.faults import Thresholds  # noqa: E402  (light: argument errors come back fast)
 
 DEFAULTS = Thresholds()
+# One flag per numeric `Thresholds` field, named after it (`max_gap_s` -> `--max-gap-s`).
+THRESHOLD_HELP = {
+    "max_gap_s": "longest stream gap repaired, longer is quarantined as dropout",
+    "gap_factor": "an interval over this many median periods is a gap",
+    "max_nonfinite_s": "longest NaN/Inf burst repaired",
+    "max_staleness_s": "oldest camera frame allowed at a grid time",
+    "min_seconds": "shortest aligned episode kept",
+}
 
 
 def _image_size(text: str) -> tuple[int, int]:
@@ -65,36 +73,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--license", default="cc-by-4.0", help="license id written into the dataset card")
     p.add_argument("--keep-parts", action="store_true", help="keep the per-episode parts after merging")
     t = p.add_argument_group("repair and quarantine thresholds")
-    t.add_argument(
-        "--max-gap-s",
-        type=float,
-        default=DEFAULTS.max_gap_s,
-        help=f"longest stream gap repaired, longer is quarantined as dropout (default {DEFAULTS.max_gap_s})",
-    )
-    t.add_argument(
-        "--gap-factor",
-        type=float,
-        default=DEFAULTS.gap_factor,
-        help=f"an interval over this many median periods is a gap (default {DEFAULTS.gap_factor})",
-    )
-    t.add_argument(
-        "--max-nonfinite-s",
-        type=float,
-        default=DEFAULTS.max_nonfinite_s,
-        help=f"longest NaN/Inf burst repaired (default {DEFAULTS.max_nonfinite_s})",
-    )
-    t.add_argument(
-        "--max-staleness-s",
-        type=float,
-        default=DEFAULTS.max_staleness_s,
-        help=f"oldest camera frame allowed at a grid time (default {DEFAULTS.max_staleness_s})",
-    )
-    t.add_argument(
-        "--min-seconds",
-        type=float,
-        default=DEFAULTS.min_seconds,
-        help=f"shortest aligned episode kept (default {DEFAULTS.min_seconds})",
-    )
+    for name, help_text in THRESHOLD_HELP.items():
+        default = getattr(DEFAULTS, name)
+        t.add_argument(
+            f"--{name.replace('_', '-')}", type=float, default=default, help=f"{help_text} (default {default})"
+        )
     t.add_argument(
         "--no-frozen-check",
         action="store_true",
@@ -131,12 +114,7 @@ def config_from_args(args: argparse.Namespace):
         license=args.license,
         keep_parts=args.keep_parts,
         thresholds=Thresholds(
-            max_gap_s=args.max_gap_s,
-            gap_factor=args.gap_factor,
-            max_nonfinite_s=args.max_nonfinite_s,
-            max_staleness_s=args.max_staleness_s,
-            min_seconds=args.min_seconds,
-            frozen_check=not args.no_frozen_check,
+            **{name: getattr(args, name) for name in THRESHOLD_HELP}, frozen_check=not args.no_frozen_check
         ),
         video=VideoOptions(
             vcodec=args.vcodec, crf=args.crf, preset=preset, gop=args.gop, encoder_threads=args.encoder_threads

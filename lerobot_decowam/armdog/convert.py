@@ -122,7 +122,7 @@ def _quiet_encoders() -> None:
 
 
 def _scan_task(raw_root: str, path: str, depth: bool) -> ScanResult:
-    return scan_file(Path(raw_root), Path(path), depth, hash_accepted=False)
+    return scan_file(Path(raw_root), Path(path), depth)
 
 
 def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOptions) -> tuple[str, dict]:
@@ -130,9 +130,7 @@ def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOp
     _quiet_encoders()
     part = Path(work) / "parts" / part_key(scan.source)
     try:
-        record = convert_episode(
-            Path(raw_root) / scan.source, scan.source, part, options, scan.sha256, scan.fingerprint
-        )
+        record = convert_episode(Path(raw_root) / scan.source, scan.source, part, options, scan.fingerprint)
         return "ok", record
     except Rejected as rej:
         return "rejected", quarantine_record(scan.source, rej.reason, rej.detail, _sha256(raw_root, scan))

@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import shutil
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -212,25 +211,15 @@ class _Hasher(threading.Thread):
         return self.digest
 
 
-def convert_episode(
-    path: Path,
-    source: str,
-    part_root: Path,
-    options: EpisodeOptions,
-    sha256: str | None,
-    fingerprint: str,
-    on_frame: Callable[[], None] | None = None,
-) -> dict:
+def convert_episode(path: Path, source: str, part_root: Path, options: EpisodeOptions, fingerprint: str) -> dict:
     """Convert one raw file into a one-episode LeRobotDataset at `part_root` and return its record.
 
     `source` is the path relative to the raw root. Any partial output is removed when the
-    episode is rejected or the conversion fails. With `sha256=None` the file is hashed in a
-    background thread while the episode is written.
+    episode is rejected or the conversion fails. The file is hashed in a background thread
+    while the episode is written.
     """
-    hasher = None
-    if sha256 is None:
-        hasher = _Hasher(path)
-        hasher.start()
+    hasher = _Hasher(path)
+    hasher.start()
     episode = read_episode(path)
     try:
         grid, arrays, frame_idx, stats = align_episode(episode, options)
@@ -256,8 +245,6 @@ def convert_episode(
                     frame[depth_key(cam)] = reader.get(int(frame_idx[cam][k]))
                 frame["task"] = episode.instruction
                 dataset.add_frame(frame)
-                if on_frame is not None:
-                    on_frame()
             with plain_table_embedding():
                 dataset.save_episode()
         finally:
@@ -269,12 +256,11 @@ def convert_episode(
     finally:
         episode.close()
 
-    if hasher is not None:
-        try:
-            sha256 = hasher.result()
-        except Rejected:
-            shutil.rmtree(part_root, ignore_errors=True)
-            raise
+    try:
+        sha256 = hasher.result()
+    except Rejected:
+        shutil.rmtree(part_root, ignore_errors=True)
+        raise
     task_folder = Path(source).parts[0] if len(Path(source).parts) > 1 else ""
     record = {
         "episode_index": None,  # assigned when parts are merged, in source order

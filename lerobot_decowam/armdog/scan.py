@@ -1,4 +1,4 @@
-"""The cheap first pass: hash, validate and fingerprint every raw file before converting any.
+"""The cheap first pass: validate and fingerprint every raw file before converting any.
 
 Knowing every file's content fingerprint up front is what lets duplicates be quarantined
 consistently whatever the number of workers, and knowing every layout lets the dataset's
@@ -21,7 +21,7 @@ class ScanResult:
     """What the first pass learned about one raw file; `reason` is set when it is rejected."""
 
     source: str  # path relative to the raw root, POSIX separators
-    sha256: str | None = None
+    sha256: str | None = None  # rejected files only; the conversion hashes the accepted ones
     fingerprint: str | None = None
     layout: dict | None = None
     instruction: str | None = None
@@ -35,21 +35,18 @@ def part_key(source: str) -> str:
     return hashlib.sha1(source.encode()).hexdigest()[:16]
 
 
-def scan_file(raw_root: Path, path: Path, with_depth: bool, hash_accepted: bool = True) -> ScanResult:
-    """Hash and validate one file; never raises for bad input.
+def scan_file(raw_root: Path, path: Path, with_depth: bool) -> ScanResult:
+    """Validate and fingerprint one file; never raises for bad input.
 
-    With `hash_accepted=False` only rejected files are hashed here; the sha256 of a file that
-    passes is left to the conversion, which computes it while the episode is encoded (the
-    bytes are read once more either way, but no longer before any episode starts).
+    Only a rejected file is hashed here (its quarantine record needs the sha256); the hash of
+    a file that passes is computed by the conversion while the episode is encoded, so no
+    file is read in full before the first episode starts.
     """
     source = path.relative_to(raw_root).as_posix()
     result = ScanResult(source)
     try:
-        if hash_accepted:
-            result.sha256 = file_sha256(path)
-        else:
-            with open(path, "rb") as fh:
-                fh.read(1)
+        with open(path, "rb") as fh:
+            fh.read(1)
     except OSError as exc:
         result.reason, result.detail = "unreadable", f"cannot read the file ({exc})."
         return result
@@ -57,8 +54,7 @@ def scan_file(raw_root: Path, path: Path, with_depth: bool, hash_accepted: bool 
         episode = read_episode(path)
     except Rejected as rej:
         result.reason, result.detail = rej.reason, rej.detail
-        if result.sha256 is None:
-            result.sha256 = sha256_or_none(path)
+        result.sha256 = sha256_or_none(path)
         return result
     try:
         result.fingerprint = recording_fingerprint(episode)
