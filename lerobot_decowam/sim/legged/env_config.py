@@ -16,8 +16,8 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
-DIM = 14  # the project's action and state size (see `interface`; not imported to keep this module light)
-CAMERAS = ("head", "wrist")
+from .interface import CAMERAS, DIM  # numpy only
+
 POLICY_HZ = 15
 NAMESPACE = "armdog_sim"
 TASKS = {"PickPlace-v0": "transport", "PickPlaceShort-v0": "short"}

@@ -16,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 DIM = 14
+CAMERAS = ("head", "wrist")  # the observation's cameras, in the order the dataset lists them
 ROBOSUITE_DIM = 10
 ARM = slice(0, 6)
 GRIPPER = 6

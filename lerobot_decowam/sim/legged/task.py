@@ -46,7 +46,7 @@ CUBE_HALF = 0.02
 TARGET_RADIUS = 0.05
 BASE_HEIGHT = 0.7  # height of the base body; fixed because the legs are frozen
 INSTRUCTION = "pick up the red cube and put it on the green disk"
-CAMERAS = ("head", "wrist")
+CAMERAS = interface.CAMERAS
 
 BASE_BODY = "leg0_body"
 BASE_JOINTS = ("leg0_joint_mobile_side", "leg0_joint_mobile_forward", "leg0_joint_mobile_yaw")  # world x, y, yaw
