@@ -148,26 +148,12 @@ def main() -> None:
         f"--policy.text_embeddings_path={dataset}",
     )
 
-    print("4/4 open-loop replay on the held-out split")
-    from lerobot_decowam.configuration_decowam import DecowamConfig
-    from lerobot_decowam.evaluation.plots import plot_action_chunks, plot_frames
-    from lerobot_decowam.evaluation.replay import load_replay_dataset, replay, replay_samples
+    print("4/4 open-loop replay on the held-out split (the same as decowam-replay --split box_val)")
+    from lerobot_decowam.evaluation.protocol import compare
 
-    replay_set = load_replay_dataset(dataset, REPO_ID, DecowamConfig.from_pretrained(stage1))
-    indices = replay_samples(replay_set, val_episodes, args.replay_samples)
-    results, examples = {}, {}
-    for name, checkpoint in (("Stage 1 (FastWAM)", stage1), ("Stage 2 (DECOWAM)", stage2)):
-        results[name], examples[name] = replay(checkpoint, replay_set, indices)
-    print(f"\n{'model':<20}{'A-MSE':>10}{'A-MAE':>10}{'A-L2':>10}{'F-MSE':>10}{'PSNR':>8}")
-    for name, r in results.items():
-        print(f"{name:<20}{r.a_mse:>10.4f}{r.a_mae:>10.4f}{r.a_l2:>10.4f}{r.f_mse:>10.5f}{r.psnr:>8.2f}")
-    reference = next(iter(results.values())).a_mse_mean_action
-    print(f"{'mean action':<20}{reference:>10.4f}   (always predicting the dataset mean)")
-    print(f"A-* in normalized action units over {len(indices)} held-out samples; F-MSE and PSNR on [0, 1] pixels")
-    names = replay_set.meta.features["action"]["names"]
-    plot_action_chunks(examples, names, [0, 6, 7, 9], out / "action_chunk.png")
-    plot_frames(examples, out / "predicted_frames.png")
-    (out / "replay.json").write_text(json.dumps({k: v.as_dict() for k, v in results.items()}, indent=2))
+    checkpoints = {"Stage 1 (FastWAM)": stage1, "Stage 2 (DECOWAM)": stage2}
+    compare(checkpoints, dataset, REPO_ID, out, split="box_val", samples=args.replay_samples)
+    print("\n" + (out / "replay.md").read_text())
     print(f"plots: {out / 'action_chunk.png'}, {out / 'predicted_frames.png'}; metrics: {out / 'replay.json'}")
 
 

@@ -40,8 +40,9 @@ def test_demo_runs_end_to_end(tmp_path):
     assert result.returncode == 0, result.stderr[-4000:]
     assert "Stage 2 (DECOWAM)" in result.stdout and "mean action" in result.stdout
     metrics = json.loads((out / "replay.json").read_text())
-    for row in metrics.values():
-        assert row["samples"] == 2 and row["a_mse"] > 0 and row["psnr"] is not None
+    assert metrics["split"] == "box_val" and len(metrics["indices"]) == 2
+    for row in metrics["results"].values():
+        assert row["samples"] == 2 and row["a_mse"] > 0 and row["psnr"] is not None and 0 < row["ssim"] <= 1
     stage2 = json.loads((out / "stage2" / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
     assert stage2["load_text_encoder"] is False and stage2["text_embeddings_path"] == "text_embeddings.safetensors"
     assert (out / "stage2" / "checkpoints" / "last" / "pretrained_model" / "text_embeddings.safetensors").exists()

@@ -4,17 +4,18 @@ The paper's protocol: a fixed set of samples from a fixed split, shared
 normalization and inputs for every model. Action metrics are in normalized
 units over the full 14-D interface (MSE, MAE, and the mean Euclidean error of
 each action vector); video metrics compare the predicted future frames with the
-recorded ones in [0, 1] pixels (F-MSE, PSNR).
+recorded ones in [0, 1] pixels (F-MSE, PSNR, global SSIM). Sampling starts
+from the same seed for every checkpoint, so models are compared on the same noise.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 import torch
+from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.policies.factory import make_pre_post_processors
@@ -22,6 +23,10 @@ from tqdm import tqdm
 
 from ..cameras import camera_video
 from ..modeling_decowam import DecowamPolicy
+from .frame_metrics import frame_mse, global_ssim, psnr
+
+# FastWAM's default `inference_seed`: replay draws the noise a deployed checkpoint draws.
+DEFAULT_SEED = 42
 
 
 @dataclass
@@ -34,6 +39,7 @@ class ReplayResult:
     a_mse_mean_action: float
     f_mse: float | None = None
     psnr: float | None = None
+    ssim: float | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -77,12 +83,26 @@ def replay(
     indices: list[int],
     batch_size: int = 4,
     with_video: bool = True,
+    seed: int = DEFAULT_SEED,
+    device: str | None = None,
 ) -> tuple[ReplayResult, ReplayExample]:
-    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices`, and the first sample's prediction."""
-    policy = DecowamPolicy.from_pretrained(checkpoint)
-    preprocessor, _ = make_pre_post_processors(policy.config, pretrained_path=str(checkpoint))
+    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices`, and the first sample's prediction.
+
+    `seed` replaces the checkpoint's `inference_seed`, so every checkpoint samples from the same
+    noise; `device` overrides the checkpoint's own (e.g. `cpu` for a checkpoint trained on `cuda`).
+    """
+    config = PreTrainedConfig.from_pretrained(checkpoint)
+    config.inference_seed = seed
+    if device is not None:
+        config.device = device
+    policy = DecowamPolicy.from_pretrained(checkpoint, config=config)
+    policy.eval()
+    overrides = {"device_processor": {"device": device}} if device is not None else {}
+    preprocessor, _ = make_pre_post_processors(
+        policy.config, pretrained_path=str(checkpoint), preprocessor_overrides=overrides
+    )
     sq_err, abs_err, l2_err, sq_ref, weight = 0.0, 0.0, 0.0, 0.0, 0.0
-    frame_mse: list[float] = []
+    frame_errors: dict[str, list[float]] = {"f_mse": [], "psnr": [], "ssim": []}
     example = None
     for start in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
         items = [dataset[i] for i in indices[start : start + batch_size]]
@@ -106,7 +126,8 @@ def replay(
         if with_video:
             frames = policy.predict_video(batch)
             recorded_frames = camera_video(batch, policy.config).permute(0, 2, 1, 3, 4)[:, 1:]
-            frame_mse.extend((frames - recorded_frames).pow(2).mean(dim=(2, 3, 4)).flatten().tolist())
+            for name, metric in (("f_mse", frame_mse), ("psnr", psnr), ("ssim", global_ssim)):
+                frame_errors[name].extend(metric(frames, recorded_frames).flatten().tolist())
         if example is None:
             example = ReplayExample(
                 predicted[0].cpu().numpy(),
@@ -121,7 +142,7 @@ def replay(
         a_l2=l2_err / weight,
         a_mse_mean_action=sq_ref / weight,
     )
-    if frame_mse:
-        result.f_mse = float(np.mean(frame_mse))
-        result.psnr = float(np.mean([10.0 * math.log10(1.0 / max(m, 1e-12)) for m in frame_mse]))
+    if frame_errors["f_mse"]:
+        for name, values in frame_errors.items():
+            setattr(result, name, float(np.mean(values)))
     return result, example

@@ -1,0 +1,163 @@
+"""The replay protocol: several checkpoints on one fixed split, same samples, same noise, one table.
+
+`compare` is what `decowam-replay` and the demo run. It writes, into its output folder:
+- `replay.json`: every metric per checkpoint, the dataset indices and the split's manifest hash;
+- `replay.md`: the table, with each metric's change relative to the first (reference) checkpoint;
+- `action_chunk.png` and `predicted_frames.png`: the first sample's predictions.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+
+from .plots import plot_action_chunks, plot_frames
+from .replay import DEFAULT_SEED, ReplayResult, load_replay_dataset, replay, replay_samples
+
+SPLITS_FILE = Path("meta") / "armdog" / "splits.json"
+# (field, column title, lower is better); rows missing a field (no video) show a dash.
+COLUMNS = (
+    ("f_mse", "F-MSE", True),
+    ("psnr", "PSNR", False),
+    ("ssim", "SSIM", False),
+    ("a_mse", "A-MSE", True),
+    ("a_mae", "A-MAE", True),
+    ("a_l2", "A-L2", True),
+)
+# PSNR is already logarithmic, so its change is given in dB as in the paper, not in percent.
+ABSOLUTE_CHANGE = {"psnr": "dB"}
+# The action channels drawn in `action_chunk.png`: arm joint 0, gripper, base vx and yaw rate.
+PLOTTED_CHANNELS = (0, 6, 7, 9)
+
+
+def split_episodes(dataset_root: str | Path, split: str) -> tuple[list[int], str]:
+    """The episode indices and manifest hash of `split` in the converter's `meta/armdog/splits.json`."""
+    path = Path(dataset_root) / SPLITS_FILE
+    if not path.is_file():
+        raise ValueError(
+            f"{path} does not exist: --split needs a dataset written by the ARMDOG converter with --splits; "
+            "pass --episodes instead."
+        )
+    splits = json.loads(path.read_text())["splits"]
+    if split not in splits:
+        raise ValueError(f"Split {split!r} is not in {path}; it holds {sorted(splits)}.")
+    if not splits[split]["episode_indices"]:
+        raise ValueError(f"Split {split!r} in {path} holds no episodes.")
+    return list(splits[split]["episode_indices"]), splits[split]["hash"]
+
+
+def check_same_interface(checkpoints: dict[str, str | Path], meta: LeRobotDatasetMetadata) -> PreTrainedConfig:
+    """The first checkpoint's config, after checking every checkpoint reads and predicts the same things.
+
+    Replay compares models on identical inputs and targets, so the loaded frames and action
+    chunk (delta timestamps) and the input/output features must agree across checkpoints.
+    """
+    reference_name, reference, first = None, None, None
+    for name, checkpoint in checkpoints.items():
+        config = PreTrainedConfig.from_pretrained(checkpoint)
+        if config.type != "decowam":
+            raise ValueError(f"Checkpoint {name!r} ({checkpoint}) is a {config.type!r} policy, expected 'decowam'.")
+        interface = {
+            "delta timestamps": resolve_delta_timestamps(config, meta),
+            "input features": sorted(config.input_features),
+            "output features": {k: list(f.shape) for k, f in config.output_features.items()},
+        }
+        if reference is None:
+            reference_name, reference, first = name, interface, config
+            continue
+        for what, value in interface.items():
+            if value != reference[what]:
+                raise ValueError(
+                    f"Checkpoints {reference_name!r} and {name!r} differ in their {what} "
+                    f"({reference[what]} against {value}); replay compares models on the same inputs and targets."
+                )
+    return first
+
+
+def compare(
+    checkpoints: dict[str, str | Path],
+    dataset_root: str | Path,
+    repo_id: str,
+    output: str | Path,
+    episodes: list[int] | None = None,
+    split: str | None = None,
+    samples: int = 16,
+    batch_size: int = 4,
+    seed: int = DEFAULT_SEED,
+    with_video: bool = True,
+    device: str | None = None,
+) -> dict[str, ReplayResult]:
+    """Replay every checkpoint on the same `samples` indices of `split` (or `episodes`); write the results."""
+    if not checkpoints:
+        raise ValueError("Give at least one checkpoint to replay.")
+    if (episodes is None) == (split is None):
+        raise ValueError("Give exactly one of a split name and a list of episodes.")
+    split_hash = None
+    if split is not None:
+        episodes, split_hash = split_episodes(dataset_root, split)
+    meta = LeRobotDatasetMetadata(repo_id, root=dataset_root)
+    missing = sorted(set(episodes) - set(range(meta.total_episodes)))
+    if missing:
+        raise ValueError(
+            f"Episodes {missing} are not in the dataset at {dataset_root}, which holds {meta.total_episodes}."
+        )
+    config = check_same_interface(checkpoints, meta)
+    dataset = load_replay_dataset(dataset_root, repo_id, config)
+    indices = replay_samples(dataset, episodes, samples)
+    results, examples = {}, {}
+    for name, checkpoint in checkpoints.items():
+        results[name], examples[name] = replay(
+            checkpoint, dataset, indices, batch_size=batch_size, with_video=with_video, seed=seed, device=device
+        )
+
+    out = Path(output)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "dataset": repo_id,
+        "split": split,
+        "split_hash": split_hash,
+        "episodes": episodes,
+        "indices": indices,
+        "seed": seed,
+        "checkpoints": {name: str(path) for name, path in checkpoints.items()},
+        "results": {name: r.as_dict() for name, r in results.items()},
+    }
+    (out / "replay.json").write_text(json.dumps(record, indent=2))
+    (out / "replay.md").write_text(markdown_table(results, len(indices)))
+    names = dataset.meta.features["action"]["names"] or []
+    channels = [c for c in PLOTTED_CHANNELS if c < config.output_features["action"].shape[0]]
+    plot_action_chunks(examples, names, channels, out / "action_chunk.png")
+    if with_video:
+        plot_frames(examples, out / "predicted_frames.png")
+    return results
+
+
+def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
+    """The replay table; each later row also shows its change against the first row, in percent."""
+    columns = [c for c in COLUMNS if any(getattr(r, c[0]) is not None for r in results.values())]
+    reference = next(iter(results.values()))
+    lines = [
+        "| model | " + " | ".join(title + ("↓" if lower else "↑") for _, title, lower in columns) + " |",
+        "|---|" + "---:|" * len(columns),
+    ]
+    for row, (name, result) in enumerate(results.items()):
+        cells = []
+        for field, _, _ in columns:
+            value, base = getattr(result, field), getattr(reference, field)
+            cell = "-" if value is None else f"{value:.4g}"
+            if row > 0 and value is not None and field in ABSOLUTE_CHANGE:
+                cell += f" ({value - base:+.2f} {ABSOLUTE_CHANGE[field]})"
+            elif row > 0 and value is not None and base:
+                cell += f" ({100.0 * (value - base) / abs(base):+.1f}%)"
+            cells.append(cell)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines.append(
+        f"\n{samples} samples. A-* in normalized action units over the full action vector; "
+        f"always predicting the mean action gives A-MSE {reference.a_mse_mean_action:.4g}. "
+        "F-MSE, PSNR (dB) and global SSIM on [0, 1] pixels.\n"
+    )
+    return "\n".join(lines)

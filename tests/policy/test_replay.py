@@ -1,0 +1,95 @@
+"""The replay protocol (`decowam-replay`): same samples and noise for every checkpoint, and its metrics."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import pytest
+import torch
+
+from lerobot_decowam.armdog.splits import compute_splits
+from lerobot_decowam.cli.replay import main as replay_cli
+from lerobot_decowam.evaluation.frame_metrics import SSIM_C1, frame_mse, global_ssim, psnr
+from lerobot_decowam.evaluation.protocol import SPLITS_FILE, compare, split_episodes
+
+from ..lerobot_cli import lerobot_train
+
+
+@pytest.fixture(scope="module")
+def checkpoint(toy_dataset, tmp_path_factory):
+    path, _ = lerobot_train(toy_dataset, "local/toy", tmp_path_factory.mktemp("replay") / "train", steps=2)
+    return path
+
+
+def test_global_ssim_follows_its_formula():
+    frames = torch.rand(2, 3, 3, 16, 16)
+    assert torch.allclose(global_ssim(frames, frames), torch.ones(2, 3), atol=1e-6)
+    # Constant frames have no variance, so SSIM reduces to its luminance term.
+    a, b = torch.full((1, 3, 8, 8), 0.2), torch.full((1, 3, 8, 8), 0.7)
+    expected = (2 * 0.2 * 0.7 + SSIM_C1) / (0.2**2 + 0.7**2 + SSIM_C1)
+    assert global_ssim(a, b).item() == pytest.approx(expected, rel=1e-5)
+    # An inverted frame is anti-correlated with the original: its structure term is negative.
+    assert (global_ssim(1 - frames, frames) < 0).all()
+    noisy = (frames + 0.05 * torch.randn_like(frames)).clamp(0, 1)
+    assert frame_mse(noisy, frames).shape == (2, 3)
+    assert torch.allclose(psnr(noisy, frames), -10 * torch.log10(frame_mse(noisy, frames)))
+
+
+def test_every_checkpoint_sees_the_same_samples_and_noise(checkpoint, toy_dataset, tmp_path):
+    out = tmp_path / "replay"
+    code = replay_cli(
+        ["--dataset-root", str(toy_dataset), "--repo-id", "local/toy", "--episodes", "0,1",
+         "--checkpoint", f"first={checkpoint}", "--checkpoint", f"again={checkpoint}",
+         "--samples", "3", "--batch-size", "2", "--output", str(out), "--device", "cpu"]
+    )  # fmt: skip
+    assert code == 0
+    record = json.loads((out / "replay.json").read_text())
+    assert record["episodes"] == [0, 1] and len(record["indices"]) == 3 and record["indices"][0] == 0
+    first, again = record["results"]["first"], record["results"]["again"]
+    assert first == again
+    assert first["samples"] == 3 and 0 < first["ssim"] <= 1 and first["f_mse"] > 0 and first["a_l2"] > 0
+    table = (out / "replay.md").read_text()
+    assert "| again |" in table and "(+0.0%)" in table and "(+0.00 dB)" in table
+    for picture in ("action_chunk.png", "predicted_frames.png"):
+        assert (out / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    other_seed = compare({"first": checkpoint}, toy_dataset, "local/toy", tmp_path / "seed1", episodes=[0, 1],
+                         samples=3, batch_size=2, seed=1, with_video=False)  # fmt: skip
+    assert other_seed["first"].a_mse != first["a_mse"] and other_seed["first"].f_mse is None
+
+
+def test_split_is_read_from_the_converters_manifest(tmp_path):
+    records = [
+        {"episode_index": i, "task_folder": folder, "source": f"{folder}/ep{i}.hdf5", "sha256": str(i), "frames": 10}
+        for i, folder in enumerate(["box_move", "box_val__a", "box_val__b"])
+    ]
+    (tmp_path / SPLITS_FILE).parent.mkdir(parents=True)
+    manifest = compute_splits(records, {"train": ["box_move"], "box_val": ["box_val__*"]})
+    (tmp_path / SPLITS_FILE).write_text(json.dumps(manifest))
+    episodes, digest = split_episodes(tmp_path, "box_val")
+    assert episodes == [1, 2] and digest == manifest["splits"]["box_val"]["hash"]
+    with pytest.raises(ValueError, match=r"Split 'val' is not in .* it holds \['box_val', 'train'\]"):
+        split_episodes(tmp_path, "val")
+    with pytest.raises(ValueError, match="pass --episodes instead"):
+        split_episodes(tmp_path / "elsewhere", "box_val")
+
+
+def test_bad_requests_get_one_sentence(checkpoint, toy_dataset, tmp_path, capsys):
+    other = tmp_path / "other"
+    shutil.copytree(checkpoint, other)
+    config = json.loads((other / "config.json").read_text())
+    config["action_horizon"] = config["n_action_steps"] = 24
+    (other / "config.json").write_text(json.dumps(config))
+    base = ["--dataset-root", str(toy_dataset), "--repo-id", "local/toy", "--output", str(tmp_path / "out")]
+
+    assert replay_cli([*base, "--episodes", "0", "--checkpoint", f"a={checkpoint}", "--checkpoint", f"b={other}"]) == 2
+    error = capsys.readouterr().err
+    assert "Checkpoints 'a' and 'b' differ in their delta timestamps" in error and error.count("\n") == 1
+
+    assert replay_cli([*base, "--episodes", "0,7", "--checkpoint", str(checkpoint)]) == 2
+    assert "Episodes [7] are not in the dataset" in capsys.readouterr().err
+
+    assert replay_cli([*base, "--split", "box_val", "--checkpoint", str(checkpoint)]) == 2
+    assert "pass --episodes instead" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
