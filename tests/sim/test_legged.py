@@ -20,6 +20,7 @@ from lerobot_decowam.armdog.convert import ConvertConfig, convert
 from lerobot_decowam.armdog.schema import read_episode
 from lerobot_decowam.armdog.writer import VideoOptions
 from lerobot_decowam.sim.legged import interface
+from lerobot_decowam.sim.legged.progress import STAGES
 
 from ..lerobot_cli import ENV, lerobot_eval, lerobot_train
 
@@ -127,6 +128,16 @@ def test_expert_episodes_pass_the_strict_reader(recorded):
             episode.close()
 
 
+def test_the_expert_passes_every_stage_in_order(recorded):
+    _, summary = recorded
+    for episode in summary["episodes"]:
+        stages = episode["stages"]
+        assert list(stages) == list(STAGES)
+        steps = [stages[s] for s in STAGES]
+        # Approach comes well after the start (the base drives to the table first), success before the end.
+        assert 0 < steps[0] < steps[1] < steps[2] < steps[3] <= steps[4] < episode["steps"]
+
+
 def test_episodes_convert_to_a_14d_lerobot_dataset(recorded, converted):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -213,13 +224,16 @@ same = {c: bool(np.array_equal(before[c], obs["pixels"][c])) and float(before[c]
 action = obs["agent_pos"].astype(np.float64)
 action[7:10] = (0.3, -0.2, 0.6)  # vx m/s, vy m/s, wz rad/s in the body frame
 for _ in range(8):
-    obs = keep.step(action)[0]
-print(json.dumps({"same": same, "velocity": obs["agent_pos"][7:10].tolist(), "shape": list(obs["agent_pos"].shape)}))
+    obs, reward, terminated, truncated, info = keep.step(action)
+print(json.dumps({"same": same, "velocity": obs["agent_pos"][7:10].tolist(), "shape": list(obs["agent_pos"].shape),
+                  "reward": reward, "info": info, "done": terminated or truncated}))
 """
     out = json.loads(python("-c", script, cwd=tmp_path))
     assert out["same"] == {"head": True, "wrist": True}
     assert out["shape"] == [14]
     assert np.allclose(out["velocity"], [0.3, -0.2, 0.6], atol=0.03)
+    # Driving away from the table is no progress.
+    assert out["reward"] == 0.0 and out["info"] == {"is_success": False, "stages_reached": 0} and not out["done"]
 
 
 def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted, tmp_path):
@@ -235,6 +249,13 @@ def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted
     overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
     assert overall["n_episodes"] == 2
     assert 0.0 <= overall["pc_success"] <= 100.0
+    progress = [
+        "-m", "lerobot_decowam.sim.legged.progress", "--eval", f"tiny={tmp_path / 'eval' / 'eval_info.json'}",
+        "--output", str(tmp_path / "progress"),
+    ]  # fmt: skip
+    assert "| tiny | 2 |" in python(*progress, cwd=tmp_path)
+    rates = json.loads((tmp_path / "progress" / "stage_progress.json").read_text())["rates"]["tiny"]
+    assert rates["success"] == overall["pc_success"] and list(rates) == list(STAGES)
     assert len(overall["video_paths"]) == 2 and all((tmp_path / p).stat().st_size > 0 for p in overall["video_paths"])
     # The imagined future: one chunk of 48 steps for both environments side by side, at the model's 64x64.
     (predicted,) = overall["predicted_video_paths"]

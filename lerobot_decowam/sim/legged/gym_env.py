@@ -5,6 +5,9 @@ Observation: `{"pixels": {"head": (H, W, 3) uint8, "wrist": (H, W, 3) uint8}, "a
 `observation.images.wrist` and `observation.state`. Action: the (14,) project action (see
 `interface`), held for `CONTROL_HZ / POLICY_HZ` control steps. An episode terminates on
 success (`info["is_success"]`); `max_episode_steps` (a `gym.make` argument) truncates it.
+The reward is the fraction of the task's stages reached so far (`progress`), so LeRobot's
+`max_reward` per episode is its final progress and 1 only on success; `info["stages_reached"]`
+holds the count.
 `reset(seed=s)` gives the same initial layout as recording with seed s.
 
 The gymnasium ids `armdog_sim/PickPlace-v0` (transport variant) and
@@ -21,6 +24,7 @@ from gymnasium import spaces
 
 from . import interface
 from .env_config import POLICY_HZ  # importing env_config registers the gymnasium ids
+from .progress import StageTracker
 from .task import CAMERAS, CONTROL_HZ, INSTRUCTION, LeggedPickPlace
 
 
@@ -59,6 +63,7 @@ class LeggedPickPlaceEnv(gym.Env):
         low[interface.BASE], high[interface.BASE] = -base_limit, base_limit
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._last: dict[str, Any] | None = None
+        self._progress = StageTracker()
 
     def _observation(self) -> dict[str, Any]:
         obs = {
@@ -72,7 +77,9 @@ class LeggedPickPlaceEnv(gym.Env):
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
         self._task.reset_episode(episode_seed)
-        return self._observation(), {"is_success": False}
+        self._progress.reset()
+        reached = self._progress.update(self._task.stage_conditions())
+        return self._observation(), {"is_success": False, "stages_reached": reached}
 
     def step(self, action: np.ndarray):
         action = np.asarray(action, dtype=np.float64)
@@ -80,8 +87,10 @@ class LeggedPickPlaceEnv(gym.Env):
             raise ValueError(f"action must have shape ({interface.DIM},), got {action.shape}.")
         for _ in range(self._substeps):
             self._task.apply(action)
+            reached = self._progress.update(self._task.stage_conditions())
         success = self._task.is_success()
-        return self._observation(), float(success), success, False, {"is_success": success}
+        info = {"is_success": success, "stages_reached": reached}
+        return self._observation(), self._progress.fraction, success, False, info
 
     def render(self) -> np.ndarray:
         """The latest head camera image, (H, W, 3) uint8."""

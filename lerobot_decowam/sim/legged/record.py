@@ -48,8 +48,12 @@ def record_episodes(
     camera_hz: int = 15,
     depth: bool = False,
 ) -> list[dict]:
-    """Record `episodes` expert episodes; return one summary per episode (path, seed, success, steps, seconds)."""
+    """Record `episodes` expert episodes; one summary per episode (path, seed, success, steps, stages, seconds).
+
+    `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at.
+    """
     from .expert import Expert
+    from .progress import STAGES, StageTracker
     from .rollout import record_rollout
     from .task import CONTROL_HZ, INSTRUCTION, LeggedPickPlace
 
@@ -59,11 +63,14 @@ def record_episodes(
     task = LeggedPickPlace(variant, camera_size=camera_size)
     expert = Expert(task)
     summaries = []
+    progress = StageTracker()
     try:
         for i in tqdm(range(episodes), desc="record", unit="episode"):
             started = time.perf_counter()
             episode_seed = seed + i
-            log, success = record_rollout(task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth)
+            log, success = record_rollout(
+                task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth, progress
+            )
             path = write_raw_episode(
                 episode_path(raw_root, folder, episode_seed),
                 log,
@@ -78,6 +85,7 @@ def record_episodes(
                     "seed": episode_seed,
                     "success": success,
                     "steps": len(log.samples["command"]["t"]),
+                    "stages": {s: k for s, k in zip(STAGES, progress.first_step, strict=True) if k is not None},
                     "seconds": round(time.perf_counter() - started, 2),
                 }
             )

@@ -13,6 +13,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from . import interface
+from .progress import StageTracker
 from .raw_recorder import EpisodeLog
 from .task import CAMERAS, LeggedPickPlace
 
@@ -38,11 +39,17 @@ def _sense(task: LeggedPickPlace, log: EpisodeLog, with_cameras: bool, depth: bo
 
 
 def record_rollout(
-    task: LeggedPickPlace, seed: int, commands: Iterable[np.ndarray], camera_every: int = 2, depth: bool = False
+    task: LeggedPickPlace,
+    seed: int,
+    commands: Iterable[np.ndarray],
+    camera_every: int = 2,
+    depth: bool = False,
+    progress: StageTracker | None = None,
 ) -> tuple[EpisodeLog, bool]:
     """Reset to `seed`, apply `commands` (each (14,), read lazily) and return (log, success at the end).
 
     With `depth`, every camera sample also carries a uint16 depth image in millimetres.
+    `progress`, when given, is reset and then updated at every control step, the reset included.
 
     `commands` may be a generator that reads the task (a privileged expert): it is advanced
     only after the task has been reset and each step's sensors have been sampled.
@@ -50,6 +57,9 @@ def record_rollout(
     if camera_every < 1:
         raise ValueError(f"camera_every must be a positive number of control steps, got {camera_every}.")
     task.reset_episode(seed)
+    if progress is not None:
+        progress.reset()
+        progress.update(task.stage_conditions())
     log = EpisodeLog()
     if task.camera_size is not None:
         height, width = task.camera_size
@@ -70,6 +80,8 @@ def record_rollout(
             base_velocity=command[interface.BASE],
         )
         task.apply(command.astype(np.float64))
+        if progress is not None:
+            progress.update(task.stage_conditions())
         k += 1
     _sense(task, log, task.camera_size is not None and k % camera_every == 0, depth)
     return log, task.is_success()

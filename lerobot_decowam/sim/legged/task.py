@@ -44,6 +44,10 @@ TABLE_SIZE = (0.8, 1.8, 0.05)  # depth (x), length (y), thickness; the layout ra
 TABLE_TOP = 0.8
 CUBE_HALF = 0.02
 TARGET_RADIUS = 0.05
+# Stage thresholds (`stage_conditions`): the grasp centre near the cube centre counts as an approach,
+# the cube raised this far above its resting height while touched counts as held.
+APPROACH_RADIUS = 0.04
+LIFTED = 0.01
 BASE_HEIGHT = 0.7  # height of the base body; fixed because the legs are frozen
 INSTRUCTION = "pick up the red cube and put it on the green disk"
 CAMERAS = interface.CAMERAS
@@ -201,6 +205,7 @@ class LeggedPickPlace(Lift):
         self._cube_qpos = m.get_joint_qpos_addr(self.cube.joints[0])
         self._target_geom = m.geom_name2id("target")
         self._gripper_bodies = {i for i in range(m.nbody) if m.body_id2name(i).startswith("gripper0_")}
+        self._tcp_site = m.site_name2id(TCP_SITE)
 
     # ── episodes ────────────────────────────────────────────────────────────
 
@@ -226,6 +231,7 @@ class LeggedPickPlace(Lift):
         self.sim.data.qvel[:] = 0.0
         self.sim.model.geom_pos[self._target_geom] = [*layout.target, TABLE_TOP + 0.001]
         self.layout = layout
+        self._start_distance = float(np.linalg.norm(layout.cube[:2] - layout.target))
         self.sim.forward()
 
     def apply(self, action: np.ndarray) -> None:
@@ -307,10 +313,28 @@ class LeggedPickPlace(Lift):
                 return True
         return False
 
-    def is_success(self) -> bool:
+    def stage_conditions(self) -> tuple[bool, bool, bool, bool, bool]:
+        """Whether each stage of `progress.STAGES` holds now, each judged alone (`StageTracker` orders them).
+
+        approach: the grasp centre within `APPROACH_RADIUS` of the cube centre; grasp: the gripper
+        touches the cube and it is `LIFTED` off the table; transport: held, and at most half its
+        starting x-y distance from the target; placement: resting on the target; success: placed
+        and released.
+        """
         if self.layout is None:
-            return False
-        cube = self.cube_pose()
-        on_target = np.linalg.norm(cube[:2] - self.layout.target) < TARGET_RADIUS
-        resting = cube[2] < TABLE_TOP + CUBE_HALF + 0.01
-        return bool(on_target and resting and not self.touches_cube())
+            return (False,) * 5
+        cube = self.cube_pose()[:3]
+        touching = self.touches_cube()
+        held = touching and cube[2] > TABLE_TOP + CUBE_HALF + LIFTED
+        to_target = float(np.linalg.norm(cube[:2] - self.layout.target))
+        placed = to_target < TARGET_RADIUS and cube[2] < TABLE_TOP + CUBE_HALF + 0.01
+        return (
+            bool(np.linalg.norm(self.sim.data.site_xpos[self._tcp_site] - cube) < APPROACH_RADIUS),
+            bool(held),
+            bool(held and to_target <= 0.5 * self._start_distance),
+            bool(placed),
+            bool(placed and not touching),
+        )
+
+    def is_success(self) -> bool:
+        return self.stage_conditions()[-1]
