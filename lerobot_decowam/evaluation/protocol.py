@@ -148,7 +148,7 @@ def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
         cells = []
         for field, _, _ in columns:
             value, base = getattr(result, field), getattr(reference, field)
-            cell = "-" if value is None else f"{value:.4g}"
+            cell = "-" if value is None else f"{value:#.4g}"
             if row > 0 and value is not None and field in ABSOLUTE_CHANGE:
                 cell += f" ({value - base:+.2f} {ABSOLUTE_CHANGE[field]})"
             elif row > 0 and value is not None and base:
@@ -157,7 +157,7 @@ def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append(
         f"\n{samples} samples. A-* in normalized action units over the full action vector; "
-        f"always predicting the mean action gives A-MSE {reference.a_mse_mean_action:.4g}. "
+        f"always predicting the mean action gives A-MSE {reference.a_mse_mean_action:#.4g}. "
         "F-MSE, PSNR (dB) and global SSIM on [0, 1] pixels.\n"
     )
     return "\n".join(lines)
