@@ -50,6 +50,18 @@ def split_episodes(dataset_root: str | Path, split: str) -> tuple[list[int], str
     return list(splits[split]["episode_indices"]), splits[split]["hash"]
 
 
+def checkpoint_config(name: str, checkpoint: str | Path) -> PreTrainedConfig:
+    """The policy config of a local `pretrained_model` folder or a Hub id, or one sentence saying why not."""
+    local = Path(checkpoint)
+    if local.exists() and not (local / "config.json").is_file():
+        raise ValueError(f"Checkpoint {name!r} ({checkpoint}) has no config.json; expected a pretrained_model folder.")
+    try:
+        return PreTrainedConfig.from_pretrained(checkpoint)
+    except (OSError, ValueError) as exc:  # Hub errors (offline, not found, bad id) are OSError or ValueError
+        where = "a local folder or a Hub id" if not local.exists() else "a readable config.json"
+        raise ValueError(f"Checkpoint {name!r} ({checkpoint}) cannot be loaded as {where}: {exc}") from exc
+
+
 def check_same_interface(checkpoints: dict[str, str | Path], meta: LeRobotDatasetMetadata) -> PreTrainedConfig:
     """The first checkpoint's config, after checking every checkpoint reads and predicts the same things.
 
@@ -58,7 +70,7 @@ def check_same_interface(checkpoints: dict[str, str | Path], meta: LeRobotDatase
     """
     reference_name, reference, first = None, None, None
     for name, checkpoint in checkpoints.items():
-        config = PreTrainedConfig.from_pretrained(checkpoint)
+        config = checkpoint_config(name, checkpoint)
         if config.type != "decowam":
             raise ValueError(f"Checkpoint {name!r} ({checkpoint}) is a {config.type!r} policy, expected 'decowam'.")
         interface = {
@@ -96,6 +108,8 @@ def compare(
         raise ValueError("Give at least one checkpoint to replay.")
     if (episodes is None) == (split is None):
         raise ValueError("Give exactly one of a split name and a list of episodes.")
+    if not (Path(dataset_root) / "meta" / "info.json").is_file():
+        raise ValueError(f"{dataset_root} is not a LeRobotDataset: it has no meta/info.json.")
     split_hash = None
     if split is not None:
         episodes, split_hash = split_episodes(dataset_root, split)

@@ -92,4 +92,12 @@ def test_bad_requests_get_one_sentence(checkpoint, toy_dataset, tmp_path, capsys
 
     assert replay_cli([*base, "--split", "box_val", "--checkpoint", str(checkpoint)]) == 2
     assert "pass --episodes instead" in capsys.readouterr().err
+
+    assert replay_cli([*base, "--episodes", "0", "--checkpoint", f"gone={tmp_path / 'gone'}"]) == 2
+    assert "Checkpoint 'gone'" in capsys.readouterr().err
+    assert replay_cli([*base, "--episodes", "0", "--checkpoint", f"folder={tmp_path}"]) == 2
+    assert "has no config.json; expected a pretrained_model folder" in capsys.readouterr().err
+    elsewhere = ["--dataset-root", str(tmp_path / "none"), "--repo-id", "local/toy", "--output", str(tmp_path / "out")]
+    assert replay_cli([*elsewhere, "--episodes", "0", "--checkpoint", str(checkpoint)]) == 2
+    assert "is not a LeRobotDataset: it has no meta/info.json" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
