@@ -20,6 +20,7 @@ from lerobot_decowam.armdog.convert import ConvertConfig, convert
 from lerobot_decowam.armdog.schema import read_episode
 from lerobot_decowam.armdog.writer import VideoOptions
 from lerobot_decowam.sim.legged import interface
+from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sample_layout
 from lerobot_decowam.sim.legged.progress import STAGES
 
 from ..lerobot_cli import ENV, lerobot_eval, lerobot_train
@@ -126,6 +127,42 @@ def test_expert_episodes_pass_the_strict_reader(recorded):
             assert set(episode.numeric["base"].data) == {"velocity", "pose"}
         finally:
             episode.close()
+
+
+def rotation_xyzw(q: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation of a unit quaternion (x, y, z, w)."""
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])  # fmt: skip
+
+
+def test_head_camera_calibration_projects_the_cube_onto_its_pixels(recorded):
+    """Intrinsics, camera-to-base extrinsics and the base pose put the cube where the head camera sees it."""
+    root, _ = recorded
+    layout = sample_layout(np.random.default_rng(SEED), VARIANTS["short"])
+    cube = np.array([layout.cube[0], layout.cube[1], TABLE_TOP + CUBE_HALF, 1.0])
+    episode = read_episode(root / FOLDER / f"seed_{SEED:06d}.hdf5")
+    try:
+        head = episode.cameras["head"]
+        assert episode.cameras["wrist"].extrinsics is None  # it moves with the arm
+        pose = episode.numeric["base"].data["pose"][0].astype(np.float64)
+        base_to_world = np.eye(4)
+        base_to_world[:3, :3] = rotation_xyzw(pose[3:])
+        base_to_world[:3, 3] = pose[:3]
+        in_camera = np.linalg.inv(base_to_world @ np.array(head.extrinsics)) @ cube
+        u, v, _ = np.array(head.intrinsics) @ (in_camera[:3] / in_camera[2])
+        column, row = int(u), int(v)
+        assert in_camera[2] > 0 and 0 <= row < SIZE[0] and 0 <= column < SIZE[1]
+        r, g, b = head.rgb[0][row, column].astype(int)
+        assert r > g + 50 and r > b + 50, (r, g, b)  # the red cube
+        # Depth is along the optical axis, to the cube's near surface: within a half-diagonal of its centre.
+        depth_mm = int(head.depth[0][row, column])
+        assert 1000 * in_camera[2] - 1000 * np.sqrt(3) * CUBE_HALF - 5 < depth_mm < 1000 * in_camera[2] + 5
+    finally:
+        episode.close()
 
 
 def test_the_expert_passes_every_stage_in_order(recorded):

@@ -26,6 +26,8 @@ VARIANTS: dict[str, Variant] = {
     "short": Variant(transport=(0.15, 0.25), start_back=(0.2, 0.3), start_side=0.15, start_yaw=0.2),
 }
 DOCK_DISTANCE = (0.85, 0.88)  # base x behind the cube's x when grasping, drawn per episode
+TABLE_TOP = 0.8  # height of the table top (m)
+CUBE_HALF = 0.02  # half the cube's edge: a resting cube's centre is at TABLE_TOP + CUBE_HALF
 
 
 @dataclass(frozen=True)

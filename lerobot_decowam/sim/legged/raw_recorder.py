@@ -30,6 +30,7 @@ class EpisodeLog:
 
     samples: dict[str, dict[str, list]] = field(default_factory=lambda: defaultdict(lambda: defaultdict(list)))
     intrinsics: dict[str, np.ndarray] = field(default_factory=dict)  # camera -> (3, 3)
+    extrinsics: dict[str, np.ndarray] = field(default_factory=dict)  # camera -> (4, 4) camera to base
 
     def add(self, stream: str, t: float, **values: np.ndarray | float) -> None:
         """Append one sample of `stream` taken at `t` seconds."""
@@ -87,8 +88,9 @@ def write_raw_episode(
                         f"camera {name} depth is {depth.dtype} {depth.shape}; expected uint16 {frames.shape[:3]}."
                     )
                 group.create_dataset("depth", data=depth, chunks=(1, *depth.shape[1:]))
-            if name in log.intrinsics:
-                group.create_dataset("intrinsics", data=np.asarray(log.intrinsics[name], dtype=np.float64))
+            for key, matrices in (("intrinsics", log.intrinsics), ("extrinsics", log.extrinsics)):
+                if name in matrices:
+                    group.create_dataset(key, data=np.asarray(matrices[name], dtype=np.float64))
         for stream, keys in NUMERIC_STREAMS.items():
             group = f.create_group(stream)
             group.create_dataset("t", data=log.array(stream, "t").astype(np.float64))

@@ -66,6 +66,9 @@ def record_rollout(
         model = task.sim.model
         for camera in CAMERAS:
             log.intrinsics[camera] = camera_intrinsics(model.cam_fovy[model.camera_name2id(camera)], height, width)
+            extrinsics = task.camera_extrinsics(camera)
+            if extrinsics is not None:
+                log.extrinsics[camera] = extrinsics
     k = 0
     for command in commands:
         _sense(task, log, task.camera_size is not None and k % camera_every == 0, depth)

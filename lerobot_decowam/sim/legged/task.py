@@ -35,14 +35,12 @@ from robosuite.models.tasks import ManipulationTask
 from robosuite.utils.mjcf_utils import array_to_string, find_elements, new_element, new_geom, new_site
 
 from . import interface
-from .layout import VARIANTS, Layout, sample_layout
+from .layout import CUBE_HALF, TABLE_TOP, VARIANTS, Layout, sample_layout
 from .rendering import attach_context, render_rgb, render_rgbd
 
 CONTROL_HZ = 30  # two control steps per 15 Hz policy step; 20 physics steps of 1/600 s each
 PHYSICS_DT = 1.0 / 600.0  # robosuite's default 1/500 s does not divide 1/30 s
 TABLE_SIZE = (0.8, 1.8, 0.05)  # depth (x), length (y), thickness; the layout ranges in `layout` assume it
-TABLE_TOP = 0.8
-CUBE_HALF = 0.02
 TARGET_RADIUS = 0.05
 # Stage thresholds (`stage_conditions`): the grasp centre near the cube centre counts as an approach,
 # the cube raised this far above its resting height while touched counts as held.
@@ -65,6 +63,9 @@ TCP_OFFSET = (0.19, 0.0, -0.004)
 # and looks about 40 degrees down at the grasp area; the wrist camera sits beside the gripper and
 # looks along the fingers just past their tips.
 HEAD_CAMERA = ((0.3, -0.2, 0.55), (0.8, 0.0, 0.05))
+# MuJoCo cameras look along -z with +y up in the image; the pinhole convention of the intrinsics
+# (OpenCV) looks along +z with +y down, so extrinsics flip the camera's y and z axes.
+MUJOCO_TO_OPENCV = np.diag([1.0, -1.0, -1.0])
 WRIST_CAMERA = ((0.12, 0.07, 0.0), (0.28, 0.0, -0.004))
 
 
@@ -295,6 +296,23 @@ class LeggedPickPlace(Lift):
     def camera_rgbd(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
         """(H, W, 3) uint8 image and (H, W) uint16 depth in millimetres of `camera`, from one render."""
         return render_rgbd(self.sim, self._checked_camera(camera), *self.camera_size)
+
+    def camera_extrinsics(self, camera: str) -> np.ndarray | None:
+        """(4, 4) camera-to-base transform, OpenCV camera axes, of a camera fixed to the base; else `None`.
+
+        The base frame is the one `base_pose` gives in the world. The wrist camera moves with the
+        arm, so it has no fixed camera-to-base transform and gets `None`.
+        """
+        m, d = self.sim.model, self.sim.data
+        cam = m.camera_name2id(self._checked_camera(camera))
+        base = m.body_name2id(BASE_BODY)
+        if m.cam_bodyid[cam] != base:
+            return None
+        world_to_base = d.body_xmat[base].reshape(3, 3).T
+        transform = np.eye(4)
+        transform[:3, :3] = world_to_base @ d.cam_xmat[cam].reshape(3, 3) @ MUJOCO_TO_OPENCV
+        transform[:3, 3] = world_to_base @ (d.cam_xpos[cam] - d.xpos[base])
+        return transform
 
     def _checked_camera(self, camera: str) -> str:
         if self.camera_size is None:
