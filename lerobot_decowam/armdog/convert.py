@@ -22,6 +22,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ..hashing import file_sha256
 from . import __version__
 from .episode import RECORD_NAME, EpisodeOptions, convert_episode
 from .faults import Thresholds
@@ -80,10 +81,16 @@ class ConvertConfig:
         }
 
     def to_dict(self) -> dict:
+        """The run's options as `conversion.json` records them.
+
+        That file is published with the dataset, so no machine's directory layout goes in: the
+        raw root is reduced to its folder name, the output root (where the file lives) is left
+        out, and the splits file is named with the sha256 of its content.
+        """
         d = asdict(self)
-        d["raw_root"] = str(self.raw_root) if self.raw_root else None
-        d["output_root"] = str(self.output_root)
-        d["splits"] = str(self.splits) if self.splits else None
+        d["raw_root"] = self.raw_root.name if self.raw_root else None
+        del d["output_root"]
+        d["splits"] = {"file": self.splits.name, "sha256": file_sha256(self.splits)} if self.splits else None
         return d
 
 

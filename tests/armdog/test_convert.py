@@ -26,6 +26,7 @@ from lerobot_decowam.armdog.synthetic import (
     truncate_file,
     write_synthetic_episode,
 )
+from lerobot_decowam.hashing import file_sha256
 
 from .conftest import FAST_VIDEO
 
@@ -120,6 +121,17 @@ def test_nothing_is_lost(corpus, converted):
     assert [r["episode_index"] for r in integrity] == list(range(len(GOOD)))
     counts = json.loads((converted / "meta/armdog/conversion.json").read_text())["counts"]
     assert counts["inputs"] == len(inputs) and counts["converted"] + counts["quarantined"] == len(inputs)
+
+
+def test_published_metadata_names_no_local_path(corpus, converted):
+    """`meta/` and the card go to the Hub with the dataset: no directory of the converting machine in them."""
+    machine = str(corpus.parents[1])
+    for path in [converted / "README.md", *(converted / "meta").rglob("*")]:
+        if path.suffix in {".json", ".jsonl", ".md"}:
+            assert machine not in path.read_text(), path
+    arguments = json.loads((converted / "meta/armdog/conversion.json").read_text())["arguments"]
+    assert arguments["raw_root"] == corpus.name and "output_root" not in arguments
+    assert arguments["splits"] == {"file": "splits.yaml", "sha256": file_sha256(corpus.parent / "splits.yaml")}
 
 
 def test_every_fault_class_is_quarantined_with_its_reason(converted):
