@@ -27,6 +27,8 @@ COLUMNS = (
     ("a_mse", "A-MSE", True),
     ("a_mae", "A-MAE", True),
     ("a_l2", "A-L2", True),
+    ("a_mse_arm", "A-MSE arm", True),
+    ("a_mse_base", "A-MSE base", True),
 )
 # PSNR is already logarithmic, so its change is given in dB as in the paper, not in percent.
 ABSOLUTE_CHANGE = {"psnr": "dB"}
@@ -170,7 +172,8 @@ def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
             cells.append(cell)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append(
-        f"\n{samples} samples. A-* in normalized action units over the full action vector; "
+        f"\n{samples} samples. A-* in normalized action units over the full action vector, A-MSE arm and "
+        "base over the arm (joints and gripper) and base-velocity channels; "
         f"always predicting the mean action gives A-MSE {reference.a_mse_mean_action:#.4g}. "
         "F-MSE, PSNR (dB) and global SSIM on [0, 1] pixels.\n"
     )

@@ -3,9 +3,11 @@
 The paper's protocol: a fixed set of samples from a fixed split, shared
 normalization and inputs for every model. Action metrics are in normalized
 units over the full 14-D interface (MSE, MAE, and the mean Euclidean error of
-each action vector); video metrics compare the predicted future frames with the
-recorded ones in [0, 1] pixels (F-MSE, PSNR, global SSIM). Sampling starts
-from the same seed for every checkpoint, so models are compared on the same noise.
+each action vector), and A-MSE also per embodiment factor (the arm channels,
+joints and gripper, and the base-velocity channels); video metrics compare the
+predicted future frames with the recorded ones in [0, 1] pixels (F-MSE, PSNR,
+global SSIM). Sampling starts from the same seed for every checkpoint, so
+models are compared on the same noise.
 """
 
 from __future__ import annotations
@@ -37,6 +39,9 @@ class ReplayResult:
     a_l2: float
     # A-MSE of always predicting the dataset's mean action (zero in normalized units): the scale of A-MSE.
     a_mse_mean_action: float
+    # A-MSE over the arm channels (arm joints and gripper) and over the base-velocity channels.
+    a_mse_arm: float | None = None
+    a_mse_base: float | None = None
     f_mse: float | None = None
     psnr: float | None = None
     ssim: float | None = None
@@ -101,7 +106,14 @@ def replay(
     preprocessor, _ = make_pre_post_processors(
         policy.config, pretrained_path=str(checkpoint), preprocessor_overrides=overrides
     )
-    sq_err, abs_err, l2_err, sq_ref, weight = 0.0, 0.0, 0.0, 0.0, 0.0
+    # The action error of each embodiment factor, over the channels the config gives it.
+    factors = {
+        name: indices
+        for name, indices in (("a_mse_arm", policy.config.arm_indices), ("a_mse_base", policy.config.base_indices))
+        if indices
+    }
+    sums: dict[str, float] = {}
+    weight = 0.0
     frame_errors: dict[str, list[float]] = {"f_mse": [], "psnr": [], "ssim": []}
     example = None
     for start in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
@@ -117,10 +129,15 @@ def replay(
             else torch.ones(recorded.shape[:2])
         )
         error = predicted - recorded
-        sq_err += float((error.pow(2).mean(dim=2) * valid).sum())
-        abs_err += float((error.abs().mean(dim=2) * valid).sum())
-        l2_err += float((error.norm(dim=2) * valid).sum())
-        sq_ref += float((recorded.pow(2).mean(dim=2) * valid).sum())
+        per_step = {
+            "a_mse": error.pow(2).mean(dim=2),
+            "a_mae": error.abs().mean(dim=2),
+            "a_l2": error.norm(dim=2),
+            "a_mse_mean_action": recorded.pow(2).mean(dim=2),
+            **{name: error[..., channels].pow(2).mean(dim=2) for name, channels in factors.items()},
+        }
+        for name, values in per_step.items():
+            sums[name] = sums.get(name, 0.0) + float((values * valid).sum())
         weight += float(valid.sum())
         frames = recorded_frames = None
         if with_video:
@@ -135,13 +152,7 @@ def replay(
                 None if frames is None else frames[0].cpu().numpy(),
                 None if recorded_frames is None else recorded_frames[0].cpu().numpy(),
             )
-    result = ReplayResult(
-        samples=len(indices),
-        a_mse=sq_err / weight,
-        a_mae=abs_err / weight,
-        a_l2=l2_err / weight,
-        a_mse_mean_action=sq_ref / weight,
-    )
+    result = ReplayResult(samples=len(indices), **{name: total / weight for name, total in sums.items()})
     if frame_errors["f_mse"]:
         for name, values in frame_errors.items():
             setattr(result, name, float(np.mean(values)))

@@ -49,8 +49,11 @@ def test_every_checkpoint_sees_the_same_samples_and_noise(checkpoint, toy_datase
     first, again = record["results"]["first"], record["results"]["again"]
     assert first == again
     assert first["samples"] == 3 and 0 < first["ssim"] <= 1 and first["f_mse"] > 0 and first["a_l2"] > 0
+    # The factors cover 7 arm and 3 base channels of 14; the 4 padding channels add the rest.
+    assert first["a_mse_arm"] > 0 and first["a_mse_base"] > 0
+    assert 7 * first["a_mse_arm"] + 3 * first["a_mse_base"] <= 14 * first["a_mse"] + 1e-9
     table = (out / "replay.md").read_text()
-    assert "| again |" in table and "(+0.0%)" in table and "(+0.00 dB)" in table
+    assert "| again |" in table and "(+0.0%)" in table and "(+0.00 dB)" in table and "A-MSE base" in table
     for picture in ("action_chunk.png", "predicted_frames.png"):
         assert (out / picture).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
