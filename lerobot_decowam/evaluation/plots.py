@@ -1,7 +1,8 @@
-"""Pictures of replay results: action chunks against the recording, predicted against recorded frames."""
+"""Pictures of results: replayed action chunks and frames against the recording, closed-loop stage progress."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import matplotlib
@@ -45,6 +46,22 @@ def plot_frames(examples: dict[str, object], path: str | Path) -> Path:
                 ax.set_ylabel(label, fontsize=7)
             if r == 0:
                 ax.set_title(f"+{t + 1}", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_stage_rates(rates: dict[str, dict[str, float]], stages: Sequence[str], path: str | Path) -> Path:
+    """Grouped bars of cumulative completion rates in percent: one group per stage, one bar per model."""
+    fig, ax = plt.subplots(figsize=(7, 3))
+    width = 0.8 / len(rates)
+    for i, (name, row) in enumerate(rates.items()):
+        ax.bar(np.arange(len(stages)) + i * width, [row[s] for s in stages], width, label=name)
+    ax.set_xticks(np.arange(len(stages)) + 0.4 - width / 2, stages)
+    ax.set_ylabel("cumulative completion (%)")
+    ax.set_ylim(0, 100)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -108,9 +108,9 @@ def replay(
     )
     # The action error of each embodiment factor, over the channels the config gives it.
     factors = {
-        name: indices
-        for name, indices in (("a_mse_arm", policy.config.arm_indices), ("a_mse_base", policy.config.base_indices))
-        if indices
+        name: channels
+        for name, channels in (("a_mse_arm", policy.config.arm_indices), ("a_mse_base", policy.config.base_indices))
+        if channels
     }
     sums: dict[str, float] = {}
     weight = 0.0
@@ -121,12 +121,13 @@ def replay(
         batch = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
         batch["task"] = [item["task"] for item in items]
         batch = preprocessor(batch)
+        # Actions from the action-only sampler a deployed policy acts with, frames from the joint one.
         predicted = policy.predict_action_chunk(batch)
         recorded = batch["action"].to(predicted.device)
         valid = (
             (~batch["action_is_pad"]).to(predicted.dtype)
             if "action_is_pad" in batch
-            else torch.ones(recorded.shape[:2])
+            else torch.ones(recorded.shape[:2], device=recorded.device)
         )
         error = predicted - recorded
         per_step = {

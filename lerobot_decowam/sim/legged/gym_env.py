@@ -87,8 +87,9 @@ class LeggedPickPlaceEnv(gym.Env):
             raise ValueError(f"action must have shape ({interface.DIM},), got {action.shape}.")
         for _ in range(self._substeps):
             self._task.apply(action)
-            reached = self._progress.update(self._task.stage_conditions())
-        success = self._task.is_success()
+            conditions = self._task.stage_conditions()
+            reached = self._progress.update(conditions)
+        success = conditions[-1]  # `is_success` now, whatever the order the stages were reached in
         info = {"is_success": success, "stages_reached": reached}
         return self._observation(), self._progress.fraction, success, False, info
 

@@ -85,27 +85,6 @@ def markdown_table(rates: dict[str, dict[str, float]], episodes: dict[str, int])
     return "\n".join(lines) + "\n"
 
 
-def plot_rates(rates: dict[str, dict[str, float]], path: Path) -> Path:
-    """Grouped bars: one group per stage, one bar per model."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 3))
-    width = 0.8 / len(rates)
-    for i, (name, row) in enumerate(rates.items()):
-        ax.bar(np.arange(len(STAGES)) + i * width, [row[s] for s in STAGES], width, label=name)
-    ax.set_xticks(np.arange(len(STAGES)) + 0.4 - width / 2, STAGES)
-    ax.set_ylabel("cumulative completion (%)")
-    ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
@@ -128,11 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:
         print(f"progress: {exc}", file=sys.stderr)
         return 2
+    from ...evaluation.plots import plot_stage_rates  # here: the env workers import this module, not matplotlib
+
     args.output.mkdir(parents=True, exist_ok=True)
     table = markdown_table(rates, counts)
     (args.output / "stage_progress.md").write_text(table)
     (args.output / "stage_progress.json").write_text(json.dumps({"episodes": counts, "rates": rates}, indent=2))
-    plot_rates(rates, args.output / "stage_progress.png")
+    plot_stage_rates(rates, STAGES, args.output / "stage_progress.png")
     print(table)
     return 0
 

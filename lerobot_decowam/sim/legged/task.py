@@ -36,6 +36,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements, new_eleme
 
 from . import interface
 from .layout import CUBE_HALF, TABLE_TOP, VARIANTS, Layout, sample_layout
+from .progress import STAGES
 from .rendering import attach_context, render_rgb, render_rgbd
 
 CONTROL_HZ = 30  # two control steps per 15 Hz policy step; 20 physics steps of 1/600 s each
@@ -340,7 +341,7 @@ class LeggedPickPlace(Lift):
         and released.
         """
         if self.layout is None:
-            return (False,) * 5
+            return (False,) * len(STAGES)
         cube = self.cube_pose()[:3]
         touching = self.touches_cube()
         held = touching and cube[2] > TABLE_TOP + CUBE_HALF + LIFTED
