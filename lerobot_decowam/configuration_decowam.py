@@ -45,6 +45,9 @@ class DecowamConfig(FastWAMConfig):
     backbone_sha256: str | None = None
     # True for a self-contained export: the backbone weights live in this checkpoint.
     backbone_embedded: bool = False
+    # Stage 2 normalizes state and action with the statistics the frozen backbone was trained with
+    # ("backbone"), or with the new dataset's ("dataset": a backbone from another embodiment).
+    stage2_normalization: str = "backbone"
 
     # ARMDOG interface.
     action_dim: int = 14
@@ -167,6 +170,17 @@ class DecowamConfig(FastWAMConfig):
             raise ValueError(
                 "`stage=2` needs `backbone_path`: a Stage-1 checkpoint directory or Hub id "
                 "(a DECOWAM Stage-1 or a LeRobot `fastwam` checkpoint)."
+            )
+        if self.stage2_normalization not in ("backbone", "dataset"):
+            raise ValueError(
+                f"`stage2_normalization` must be 'backbone' or 'dataset', got {self.stage2_normalization!r}."
+            )
+        mask_mode = self.video_dit_config.get("video_attention_mask_mode")
+        if mask_mode != "first_frame_causal":
+            raise ValueError(
+                f"DECOWAM needs `video_attention_mask_mode: first_frame_causal`, got {mask_mode!r}: the action "
+                "tokens read the first frame's tokens, which must not attend to future frames, and the cached "
+                "action sampler prefills them alone."
             )
         if self.video_dit_config.get("action_conditioned", False):
             raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")

@@ -149,6 +149,12 @@ class DecowamWorldModel(FastWAM):
 
     def _prepare(self, image: torch.Tensor, context, context_mask, state):
         """Encode `image [B, 3, H, W]` in [0, 1] and build context and conditioning for a batch."""
+        if self.video_expert.video_attention_mask_mode != "first_frame_causal":
+            # Prefilling the first frame alone, and the actions' causality, both assume it.
+            raise ValueError(
+                "DECOWAM's samplers need the video expert's `first_frame_causal` attention mode, "
+                f"got {self.video_expert.video_attention_mask_mode!r}."
+            )
         if image.ndim != 4 or image.shape[1] != 3:
             raise ValueError(f"`image` must be [B, 3, H, W], got {tuple(image.shape)}.")
         if image.shape[-2] % 16 or image.shape[-1] % 16:

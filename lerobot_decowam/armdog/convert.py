@@ -14,111 +14,32 @@ import concurrent.futures as cf
 import json
 import logging
 import multiprocessing as mp
-import os
 import time
 import zlib
-from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from tqdm import tqdm
 
-from ..hashing import file_sha256
 from . import __version__
+from .conversion_run import (  # noqa: F401  (ConversionError, ConvertConfig and Summary: this module's API)
+    WORK_DIR,
+    ConversionError,
+    ConvertConfig,
+    Summary,
+    quarantine_record,
+    write_json,
+)
 from .episode import RECORD_NAME, EpisodeOptions, convert_episode
-from .faults import Thresholds
+from .merge import merge_parts
+from .rejection import Rejected
 from .scan import ScanResult, majority_layout, mark_duplicates, part_key, scan_file, sha256_or_none
-from .schema import Rejected, find_raw_files
-from .writer import VideoOptions
+from .schema import find_raw_files
 
 logger = logging.getLogger(__name__)
-WORK_DIR = ".armdog"
-
-
-class ConversionError(Exception):
-    """Bad arguments or an output folder in a state the requested run cannot continue from."""
-
-
-@dataclass
-class ConvertConfig:
-    """All options of one conversion run (see `converters/armdog_to_lerobot.py --help`)."""
-
-    raw_root: Path
-    output_root: Path
-    repo_id: str
-    fps: int = 15
-    workers: int = 1
-    splits: Path | None = None
-    image_size: tuple[int, int] | None = None
-    depth: bool = False
-    resume: bool = False
-    shard: tuple[int, int] | None = None  # (i, n): convert only sources whose hash is i mod n; no merge
-    thresholds: Thresholds = field(default_factory=Thresholds)
-    video: VideoOptions = field(default_factory=VideoOptions)
-    text_encoder: str = "tiny"
-    license: str = "cc-by-4.0"
-    keep_parts: bool = False
-
-    def episode_options(self, layout: dict | None) -> EpisodeOptions:
-        return EpisodeOptions(
-            repo_id=self.repo_id,
-            fps=self.fps,
-            layout=layout,
-            image_size=self.image_size,
-            depth=self.depth,
-            thresholds=self.thresholds,
-            video=self.video,
-        )
-
-    def fixed(self) -> dict:
-        """Options that every part of one dataset must share."""
-        return {
-            "repo_id": self.repo_id,
-            "fps": self.fps,
-            "image_size": list(self.image_size or []) or None,
-            "depth": self.depth,
-            "thresholds": self.thresholds.to_dict(),
-            "video": self.video.to_dict(),
-        }
-
-    def to_dict(self) -> dict:
-        """The run's options as `conversion.json` records them.
-
-        That file is published with the dataset, so no machine's directory layout goes in: the
-        raw root is reduced to its folder name, the output root (where the file lives) is left
-        out, and the splits file is named with the sha256 of its content.
-        """
-        d = asdict(self)
-        d["raw_root"] = self.raw_root.name if self.raw_root else None
-        del d["output_root"]
-        d["splits"] = {"file": self.splits.name, "sha256": file_sha256(self.splits)} if self.splits else None
-        return d
-
-
-@dataclass
-class Summary:
-    """Counts of one run; `converted` and `quarantined` cover every input exactly once."""
-
-    inputs: int
-    converted: int
-    quarantined: int
-    frames: int
-    seconds: float
-    merged: bool
-
-    @property
-    def ok(self) -> bool:
-        return self.converted > 0
 
 
 def in_shard(source: str, shard: tuple[int, int] | None) -> bool:
     return shard is None or zlib.crc32(source.encode()) % shard[1] == shard[0]
-
-
-def _write_json(path: Path, data) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
-    os.replace(tmp, path)
 
 
 def _quiet_encoders() -> None:
@@ -149,15 +70,6 @@ def _convert_task(raw_root: str, scan: ScanResult, work: str, options: EpisodeOp
 def _sha256(raw_root: str | Path, scan: ScanResult) -> str | None:
     """The scan's sha256, or the file's now (the scan hashes only the files it rejects)."""
     return scan.sha256 if scan.sha256 is not None else sha256_or_none(Path(raw_root) / scan.source)
-
-
-def quarantine_record(
-    source: str, reason: str, detail: str, sha256: str | None, duplicate_of: str | None = None
-) -> dict:
-    record = {"source": source, "reason": reason, "detail": detail, "sha256": sha256}
-    if duplicate_of is not None:
-        record["duplicate_of"] = duplicate_of
-    return record
 
 
 def _prepare_workdir(config: ConvertConfig) -> Path:
@@ -245,10 +157,8 @@ def convert(config: ConvertConfig) -> Summary:
                 f"the options differ from the interrupted run's ({previous['fixed']}); resume with the same options."
             )
         layout = previous["layout"] if previous else majority_layout(scans)
-        _write_json(
-            run_path, {"fixed": config.fixed(), "layout": layout, "shard": config.shard, "version": __version__}
-        )
-        _write_json(work / "inputs" / f"{_shard_name(config.shard)}.json", sources)
+        write_json(run_path, {"fixed": config.fixed(), "layout": layout, "shard": config.shard, "version": __version__})
+        write_json(work / "inputs" / f"{_shard_name(config.shard)}.json", sources)
 
         todo = []
         for scan in scans:
@@ -283,8 +193,6 @@ def convert(config: ConvertConfig) -> Summary:
         quarantined = len(list((work / "quarantine").glob("*.json"))) if (work / "quarantine").exists() else 0
         return Summary(len(sources), converted, quarantined, frames, time.perf_counter() - started, merged=False)
 
-    from .merge import merge_parts
-
     return merge_parts([config.output_root], config, started=started)
 
 
@@ -294,4 +202,4 @@ def _shard_name(shard: tuple[int, int] | None) -> str:
 
 def _save_quarantine(work: Path, record: dict) -> None:
     tqdm.write(f"quarantined {record['source']}: {record['reason']}: {record['detail']}")
-    _write_json(work / "quarantine" / f"{part_key(record['source'])}.json", record)
+    write_json(work / "quarantine" / f"{part_key(record['source'])}.json", record)

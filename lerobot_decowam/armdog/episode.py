@@ -26,7 +26,8 @@ from .align import (
 )
 from .faults import CleanStream, Thresholds, clean_stream, frozen_samples
 from .frames import FrameReader, repeated_frames
-from .schema import RawEpisode, Rejected, read_episode
+from .rejection import Rejected
+from .schema import RawEpisode, read_episode
 from .writer import (
     DIM,
     EXTRA_FEATURES,

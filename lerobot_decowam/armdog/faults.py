@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from .schema import Rejected
+from .rejection import Rejected
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,7 @@ from pathlib import Path
 from lerobot.datasets.aggregate import aggregate_datasets
 
 from . import __version__
-from .convert import WORK_DIR, ConversionError, ConvertConfig, Summary, _write_json, quarantine_record
+from .conversion_run import WORK_DIR, ConversionError, ConvertConfig, Summary, quarantine_record, write_json
 from .episode import RECORD_NAME
 
 logger = logging.getLogger(__name__)
@@ -119,7 +119,7 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         from .splits import compute_splits, load_split_spec
 
         splits = compute_splits(records, load_split_spec(config.splits))
-        _write_json(meta / "splits.json", splits)
+        write_json(meta / "splits.json", splits)
     embeddings = None
     tasks = sorted({r["instruction"] for r in records})
     if config.text_encoder != "none" and records:
@@ -146,7 +146,7 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         "splits_manifest_hash": splits["manifest_hash"] if splits else None,
         "seconds": round(summary.seconds, 3),
     }
-    _write_json(meta / "conversion.json", conversion)
+    write_json(meta / "conversion.json", conversion)
     if records:
         from .datasheet import write_dataset_card
 

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..hashing import file_sha256
-from .schema import Rejected, read_episode, recording_fingerprint
+from .rejection import Rejected
+from .schema import read_episode, recording_fingerprint
 
 
 @dataclass

@@ -15,6 +15,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from .jpeg import decode_jpeg
+from .rejection import Rejected
+
 SCHEMA_NAME = "armdog-raw"
 SCHEMA_VERSION = 1
 RAW_SUFFIXES = (".hdf5", ".h5")
@@ -40,20 +43,6 @@ OPTIONAL_GROUP_DATASETS: dict[str, tuple[str, ...]] = {
 }
 CAMERA_DATASETS = {"t", "rgb", "depth", "intrinsics", "extrinsics"}
 ROOT_ATTRS = {"schema", "schema_version", "instruction", "robot_type", "episode_id", "sim", "success"}
-
-# Quarantine reason codes (stable, documented in docs/armdog_conversion.md).
-REASONS = ("unreadable", "schema", "missing_stream", "non_monotonic", "dropout", "duplicate", "too_short", "non_finite")
-
-
-class Rejected(Exception):
-    """An episode that cannot be converted; `reason` is one of `REASONS`."""
-
-    def __init__(self, reason: str, detail: str):
-        if reason not in REASONS:
-            raise ValueError(f"reason must be one of {REASONS}, got {reason!r}")
-        super().__init__(f"{reason}: {detail}")
-        self.reason = reason
-        self.detail = detail
 
 
 @dataclass
@@ -217,8 +206,6 @@ def _read_camera(f: h5py.File, name: str) -> CameraStream:
             )
         if rgb.shape[0] != len(t):
             raise Rejected("schema", f"dataset /{path}/rgb has {rgb.shape[0]} samples but its t has {len(t)}.")
-        from .frames import decode_jpeg
-
         shape = decode_jpeg(rgb[0], path, 0).shape[:2]
     depth = None
     if "depth" in group:

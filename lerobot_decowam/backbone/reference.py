@@ -15,11 +15,21 @@ from safetensors import SafetensorError, safe_open
 
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
+# The saved preprocessor and its normalizer statistics, which Stage 2 normalizes with.
+PREPROCESSOR_FILES = "policy_preprocessor*"
 BACKBONE_TYPES = ("decowam", "fastwam")
 # Architecture fields a backbone must share with the Stage-2 config that loads it.
 ARCHITECTURE_FIELDS = ("action_dim", "proprio_dim", "video_dit_config", "action_dit_config")
 # The frozen parts a DECOWAM backbone was trained with; Stage 2 must see the same latents and contexts.
 FROZEN_PART_FIELDS = ("vae_kind", "vae_model_id", "text_encoder_kind", "text_encoder_model_id", "tokenizer_max_len")
+# What the backbone was trained to read and predict; Stage 2 must feed and supervise it the same way.
+INTERFACE_FIELDS = {
+    "image_size": "the camera frames it encodes",
+    "prompt_template": "the instruction text it was conditioned on",
+    "num_video_frames": "the video window it predicts",
+    "action_video_freq_ratio": "the frames per action it predicts",
+    "action_horizon": "the action chunk it predicts",
+}
 _EXPERT_KEYS = ("hidden_dim", "ffn_dim", "num_heads", "attn_head_dim", "num_layers", "text_dim", "in_dim", "patch_size")
 
 
@@ -34,7 +44,8 @@ def resolve_backbone_dir(path_or_id: str, revision: str | None) -> tuple[Path, s
         )
     from huggingface_hub import snapshot_download
 
-    local = Path(snapshot_download(repo_id=path_or_id, revision=revision, allow_patterns=[CONFIG_FILE, WEIGHTS_FILE]))
+    patterns = [CONFIG_FILE, WEIGHTS_FILE, PREPROCESSOR_FILES]
+    local = Path(snapshot_download(repo_id=path_or_id, revision=revision, allow_patterns=patterns))
     # The Hub cache names each snapshot folder after the commit it resolved to.
     return local, local.name
 
@@ -71,6 +82,13 @@ def check_architecture(backbone_config: dict, config) -> None:
                     )
         elif theirs != ours:
             raise ValueError(f"Backbone has {name}={theirs}, but this config has {ours}.")
+    for name, what in INTERFACE_FIELDS.items():
+        theirs, ours = _normalize(backbone_config.get(name)), _normalize(getattr(config, name))
+        if theirs != ours:
+            raise ValueError(
+                f"Backbone was trained with {name}={theirs!r} ({what}), but this config has {ours!r}; "
+                f"pass --policy.{name}={theirs} so Stage 2 matches its frozen backbone."
+            )
     if backbone_config.get("type") != "decowam":
         return
     for name in FROZEN_PART_FIELDS:

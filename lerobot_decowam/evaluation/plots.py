@@ -66,3 +66,39 @@ def plot_stage_rates(rates: dict[str, dict[str, float]], stages: Sequence[str], 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_learning_curves(
+    steps: Sequence[int],
+    replayed: dict[str, Sequence[float]],
+    losses: dict[str, Sequence[float]],
+    path: str | Path,
+    goal: float | None = None,
+    smooth: int = 25,
+) -> Path:
+    """Two panels: replayed metrics against training steps (log scale), and each loss term per step.
+
+    `replayed` maps a label to one value per entry of `steps`; each loss curve is a running mean
+    over `smooth` steps, so the flow-matching loss's noise-level sampling does not hide its trend.
+    """
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for label, values in replayed.items():
+        top.plot(steps, values, marker="o", markersize=3, label=label)
+    if goal is not None:
+        top.axhline(goal, color="grey", linestyle="--", linewidth=1, label=f"goal {goal:g}")
+    top.set_yscale("log")
+    top.set_ylabel("replay")
+    top.legend(fontsize=8)
+    for name, values in losses.items():
+        values = np.asarray(values, dtype=np.float64)
+        window = max(1, min(smooth, len(values)))
+        running = np.convolve(values, np.ones(window) / window, mode="valid")
+        bottom.plot(np.arange(window, len(values) + 1), running, label=name, linewidth=1)
+    bottom.set_yscale("log")
+    bottom.set_xlabel("training step")
+    bottom.set_ylabel(f"loss (mean of {smooth} steps)")
+    bottom.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

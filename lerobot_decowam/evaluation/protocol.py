@@ -24,11 +24,13 @@ COLUMNS = (
     ("f_mse", "F-MSE", True),
     ("psnr", "PSNR", False),
     ("ssim", "SSIM", False),
+    ("lpips", "LPIPS", True),
     ("a_mse", "A-MSE", True),
     ("a_mae", "A-MAE", True),
     ("a_l2", "A-L2", True),
     ("a_mse_arm", "A-MSE arm", True),
     ("a_mse_base", "A-MSE base", True),
+    ("a_roughness", "roughness", True),
 )
 # PSNR is already logarithmic, so its change is given in dB as in the paper, not in percent.
 ABSOLUTE_CHANGE = {"psnr": "dB"}
@@ -123,7 +125,7 @@ def compare(
         )
     config = check_same_interface(checkpoints, meta)
     dataset = load_replay_dataset(dataset_root, repo_id, config)
-    indices = replay_samples(dataset, episodes, samples)
+    indices = replay_samples(dataset, episodes, samples, horizon=config.action_horizon)
     results, examples = {}, {}
     for name, checkpoint in checkpoints.items():
         results[name], examples[name] = replay(
@@ -154,7 +156,13 @@ def compare(
 
 def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
     """The replay table; each later row also shows its change against the first row, in percent."""
-    columns = [c for c in COLUMNS if any(getattr(r, c[0]) is not None for r in results.values())]
+    with_video = any(r.f_mse is not None for r in results.values())
+    # LPIPS stays in the table as "n/a" when it could not be computed, so its absence is visible.
+    columns = [
+        c
+        for c in COLUMNS
+        if any(getattr(r, c[0]) is not None for r in results.values()) or (c[0] == "lpips" and with_video)
+    ]
     reference = next(iter(results.values()))
     lines = [
         "| model | " + " | ".join(title + ("↓" if lower else "↑") for _, title, lower in columns) + " |",
@@ -164,7 +172,7 @@ def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
         cells = []
         for field, _, _ in columns:
             value, base = getattr(result, field), getattr(reference, field)
-            cell = "-" if value is None else f"{value:#.4g}"
+            cell = ("n/a" if field == "lpips" else "-") if value is None else f"{value:#.4g}"
             if row > 0 and value is not None and field in ABSOLUTE_CHANGE:
                 cell += f" ({value - base:+.2f} {ABSOLUTE_CHANGE[field]})"
             elif row > 0 and value is not None and base:
@@ -173,8 +181,12 @@ def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append(
         f"\n{samples} samples. A-* in normalized action units over the full action vector, A-MSE arm and "
-        "base over the arm (joints and gripper) and base-velocity channels; "
+        "base over the arm (joints and gripper) and base-velocity channels; roughness is the mean squared "
+        "change between consecutive predicted actions over the recorded one's (1: as smooth as the recording); "
         f"always predicting the mean action gives A-MSE {reference.a_mse_mean_action:#.4g}. "
-        "F-MSE, PSNR (dB) and global SSIM on [0, 1] pixels.\n"
+        "F-MSE, PSNR (dB), global SSIM and LPIPS (AlexNet) on [0, 1] pixels, over recorded future frames.\n"
     )
+    missing = {r.lpips_unavailable for r in results.values() if r.lpips_unavailable}
+    if missing:
+        lines.append(f"LPIPS is unavailable: {'; '.join(sorted(missing))}.\n")
     return "\n".join(lines)

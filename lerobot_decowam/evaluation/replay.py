@@ -13,6 +13,7 @@ models are compared on the same noise.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -26,9 +27,19 @@ from tqdm import tqdm
 from ..cameras import camera_video
 from ..modeling_decowam import DecowamPolicy
 from .frame_metrics import frame_mse, global_ssim, psnr
+from .lpips_metric import load_lpips, lpips_distance
 
 # FastWAM's default `inference_seed`: replay draws the noise a deployed checkpoint draws.
 DEFAULT_SEED = 42
+
+
+def future_frame_padding(batch: dict, config) -> torch.Tensor:
+    """`[B, T]` True where a loaded frame lies past its episode's end (any camera's `*_is_pad`)."""
+    keys = [f"{key}_is_pad" for key in config.image_features if f"{key}_is_pad" in batch]
+    reference = next(batch[key] for key in config.image_features if key in batch)
+    if not keys:
+        return torch.zeros(reference.shape[:2], dtype=torch.bool, device=reference.device)
+    return torch.stack([batch[key].bool() for key in keys]).any(dim=0)
 
 
 @dataclass
@@ -42,9 +53,15 @@ class ReplayResult:
     # A-MSE over the arm channels (arm joints and gripper) and over the base-velocity channels.
     a_mse_arm: float | None = None
     a_mse_base: float | None = None
+    # Mean squared change between consecutive predicted actions over the recorded one's: 1 is as
+    # smooth as the recording; residual sampling noise shows as a roughness well above 1.
+    a_roughness: float | None = None
     f_mse: float | None = None
     psnr: float | None = None
     ssim: float | None = None
+    lpips: float | None = None
+    # Why LPIPS is missing from a replay with video metrics (its pretrained weights are not on disk).
+    lpips_unavailable: str | None = None
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -60,13 +77,21 @@ class ReplayExample:
     recorded_frames: np.ndarray | None
 
 
-def replay_samples(dataset: LeRobotDataset, episodes: list[int], count: int) -> list[int]:
-    """`count` dataset indices spread evenly over `episodes` (deterministic)."""
+def replay_samples(
+    dataset: LeRobotDataset, episodes: list[int], count: int, horizon: int = 1, max_padding: float = 0.5
+) -> list[int]:
+    """`count` dataset indices spread evenly over `episodes` (deterministic).
+
+    A sample whose `horizon`-step action chunk runs past its episode's end is scored only on
+    the recorded part; samples whose chunk would be more than `max_padding` padding are left
+    out, so the last seconds of every episode do not weigh in with a handful of valid actions.
+    """
     indices = []
     for episode in episodes:
         start = int(dataset.meta.episodes["dataset_from_index"][episode])
         end = int(dataset.meta.episodes["dataset_to_index"][episode])
-        indices.extend(range(start, end))
+        last = end - 1 - int(max_padding * horizon) if horizon > 1 else end - 1
+        indices.extend(range(start, max(start, last) + 1))
     if not indices:
         raise ValueError(f"Episodes {episodes} hold no frames.")
     positions = np.linspace(0, len(indices) - 1, num=min(count, len(indices))).round().astype(int)
@@ -81,6 +106,24 @@ def load_replay_dataset(root: str | Path, repo_id: str, config) -> LeRobotDatase
     )
 
 
+def load_policy(checkpoint: str | Path, seed: int = DEFAULT_SEED, device: str | None = None):
+    """A DECOWAM checkpoint and its saved preprocessor, sampling from `seed` (on `device` if given).
+
+    `seed` replaces the checkpoint's `inference_seed`, so every checkpoint samples from the same
+    noise; `device` overrides the checkpoint's own (e.g. `cpu` for a checkpoint trained on `cuda`).
+    """
+    config = PreTrainedConfig.from_pretrained(checkpoint)
+    config.inference_seed = seed
+    if device is not None:
+        config.device = device
+    policy = DecowamPolicy.from_pretrained(checkpoint, config=config)
+    overrides = {"device_processor": {"device": device}} if device is not None else {}
+    preprocessor, _ = make_pre_post_processors(
+        policy.config, pretrained_path=str(checkpoint), preprocessor_overrides=overrides
+    )
+    return policy, preprocessor
+
+
 @torch.no_grad()
 def replay(
     checkpoint: str | Path,
@@ -91,21 +134,25 @@ def replay(
     seed: int = DEFAULT_SEED,
     device: str | None = None,
 ) -> tuple[ReplayResult, ReplayExample]:
-    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices`, and the first sample's prediction.
+    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices` (see `replay_policy`)."""
+    policy, preprocessor = load_policy(checkpoint, seed, device)
+    return replay_policy(policy, preprocessor, dataset, indices, batch_size, with_video)
 
-    `seed` replaces the checkpoint's `inference_seed`, so every checkpoint samples from the same
-    noise; `device` overrides the checkpoint's own (e.g. `cpu` for a checkpoint trained on `cuda`).
+
+@torch.no_grad()
+def replay_policy(
+    policy: DecowamPolicy,
+    preprocessor,
+    dataset: LeRobotDataset | list[dict],
+    indices: list[int],
+    batch_size: int = 4,
+    with_video: bool = True,
+) -> tuple[ReplayResult, ReplayExample]:
+    """Replay metrics of `policy` on `dataset[i]` for `indices`, and the first sample's prediction.
+
+    `dataset` is a LeRobotDataset loaded with the policy's delta timestamps, or a list of its items.
     """
-    config = PreTrainedConfig.from_pretrained(checkpoint)
-    config.inference_seed = seed
-    if device is not None:
-        config.device = device
-    policy = DecowamPolicy.from_pretrained(checkpoint, config=config)
     policy.eval()
-    overrides = {"device_processor": {"device": device}} if device is not None else {}
-    preprocessor, _ = make_pre_post_processors(
-        policy.config, pretrained_path=str(checkpoint), preprocessor_overrides=overrides
-    )
     # The action error of each embodiment factor, over the channels the config gives it.
     factors = {
         name: channels
@@ -114,7 +161,14 @@ def replay(
     }
     sums: dict[str, float] = {}
     weight = 0.0
-    frame_errors: dict[str, list[float]] = {"f_mse": [], "psnr": [], "ssim": []}
+    steps_sq = {"predicted": 0.0, "recorded": 0.0}
+    frame_errors: dict[str, list[float]] = {"f_mse": [], "psnr": [], "ssim": [], "lpips": []}
+    metrics = [("f_mse", frame_mse), ("psnr", psnr), ("ssim", global_ssim)]
+    lpips_unavailable = None
+    if with_video:
+        lpips_model, lpips_unavailable = load_lpips()
+        if lpips_model is not None:
+            metrics.append(("lpips", partial(lpips_distance, lpips_model)))
     example = None
     for start in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
         items = [dataset[i] for i in indices[start : start + batch_size]]
@@ -140,12 +194,17 @@ def replay(
         for name, values in per_step.items():
             sums[name] = sums.get(name, 0.0) + float((values * valid).sum())
         weight += float(valid.sum())
+        pairs = valid[:, 1:] * valid[:, :-1]
+        for name, chunk in (("predicted", predicted), ("recorded", recorded)):
+            steps_sq[name] += float(((chunk[:, 1:] - chunk[:, :-1]).pow(2).mean(dim=2) * pairs).sum())
         frames = recorded_frames = None
         if with_video:
             frames = policy.predict_video(batch)
             recorded_frames = camera_video(batch, policy.config).permute(0, 2, 1, 3, 4)[:, 1:]
-            for name, metric in (("f_mse", frame_mse), ("psnr", psnr), ("ssim", global_ssim)):
-                frame_errors[name].extend(metric(frames, recorded_frames).flatten().tolist())
+            # Future frames past the episode's end repeat its last frame: they are not scored.
+            recorded_future = ~future_frame_padding(batch, policy.config)[:, 1:]
+            for name, metric in metrics:
+                frame_errors[name].extend(metric(frames, recorded_frames)[recorded_future].tolist())
         if example is None:
             example = ReplayExample(
                 predicted[0].cpu().numpy(),
@@ -154,7 +213,11 @@ def replay(
                 None if recorded_frames is None else recorded_frames[0].cpu().numpy(),
             )
     result = ReplayResult(samples=len(indices), **{name: total / weight for name, total in sums.items()})
+    if steps_sq["recorded"] > 0:
+        result.a_roughness = steps_sq["predicted"] / steps_sq["recorded"]
     if frame_errors["f_mse"]:
         for name, values in frame_errors.items():
-            setattr(result, name, float(np.mean(values)))
+            if values:
+                setattr(result, name, float(np.mean(values)))
+        result.lpips_unavailable = lpips_unavailable
     return result, example

@@ -18,6 +18,9 @@ def test_two_stages_through_lerobot_train_and_reload(toy_dataset, tmp_path):
     )
     for term in ("loss_q", "loss_disent", "q_distill", "q_geom", "ba_cross_base"):
         assert term in log2, term
+    # Same dataset for both stages: the backbone's statistics, and no shift between the two sets.
+    assert "normalizes state and action with the backbone's statistics" in log2
+    assert "mean shift up to 0.00 backbone std, std ratio up to 1.00" in log2
 
     policy = DecowamPolicy.from_pretrained(stage2)
     backbone = load_file(str(stage1 / "model.safetensors"))

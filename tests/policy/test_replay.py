@@ -10,8 +10,11 @@ import torch
 
 from lerobot_decowam.armdog.splits import compute_splits
 from lerobot_decowam.cli.replay import main as replay_cli
+from lerobot_decowam.configuration_decowam import DecowamConfig
 from lerobot_decowam.evaluation.frame_metrics import SSIM_C1, frame_mse, global_ssim, psnr
-from lerobot_decowam.evaluation.protocol import SPLITS_FILE, compare, split_episodes
+from lerobot_decowam.evaluation.lpips_metric import alexnet_weights_path, load_lpips, lpips_distance
+from lerobot_decowam.evaluation.protocol import SPLITS_FILE, compare, markdown_table, split_episodes
+from lerobot_decowam.evaluation.replay import ReplayResult, future_frame_padding, replay_samples
 
 from ..lerobot_cli import lerobot_train
 
@@ -104,3 +107,50 @@ def test_bad_requests_get_one_sentence(checkpoint, toy_dataset, tmp_path, capsys
     assert replay_cli([*elsewhere, "--episodes", "0", "--checkpoint", str(checkpoint)]) == 2
     assert "is not a LeRobotDataset: it has no meta/info.json" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_samples_whose_chunk_is_mostly_padding_are_left_out(toy_dataset):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    dataset = LeRobotDataset("local/toy", root=toy_dataset)
+    end = int(dataset.meta.episodes["dataset_to_index"][0])
+    everything = replay_samples(dataset, [0], 1000)
+    assert everything[-1] == end - 1
+    # A 48-step chunk that starts past `end - 24` would be more than half padding.
+    kept = replay_samples(dataset, [0], 1000, horizon=48)
+    assert kept[0] == 0 and kept[-1] == end - 1 - 24
+
+
+def test_future_frames_past_the_episode_end_are_not_scored():
+    config = DecowamConfig(preset="tiny", proprio_dim=None, base_indices=[])
+    config.set_dataset_feature_metadata(
+        {"observation.images.head": {"dtype": "video"}, "observation.images.wrist": {"dtype": "video"}}
+    )
+    head = torch.tensor([[False, False, True], [False, False, False]])
+    wrist = torch.tensor([[False, False, False], [False, True, True]])
+    batch = {"observation.images.head": torch.zeros(2, 3), "observation.images.head_is_pad": head,
+             "observation.images.wrist_is_pad": wrist}  # fmt: skip
+    assert torch.equal(future_frame_padding(batch, config), head | wrist)
+    assert not future_frame_padding({"observation.images.head": torch.zeros(2, 3)}, config).any()
+
+
+def test_lpips_is_unavailable_without_alexnet_weights_and_computed_with_them(tmp_path, monkeypatch):
+    import torchvision
+
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "torch"))
+    model, why = load_lpips()
+    assert model is None and "not on disk" in why and str(alexnet_weights_path()) in why
+    result = ReplayResult(samples=1, a_mse=1.0, a_mae=1.0, a_l2=1.0, a_mse_mean_action=1.0, f_mse=0.1,
+                          psnr=10.0, ssim=0.5, lpips_unavailable=why)  # fmt: skip
+    table = markdown_table({"model": result}, 1)
+    assert "| n/a |" in table and f"LPIPS is unavailable: {why}." in table
+
+    # Any AlexNet weights file at torchvision's cache path is loaded from disk, without the network.
+    alexnet_weights_path().parent.mkdir(parents=True)
+    torch.save(torchvision.models.alexnet().state_dict(), alexnet_weights_path())
+    model, why = load_lpips()
+    assert why is None
+    frames = torch.rand(2, 3, 3, 64, 64)
+    assert torch.allclose(lpips_distance(model, frames, frames), torch.zeros(2, 3), atol=1e-6)
+    distance = lpips_distance(model, frames, torch.rand(2, 3, 3, 64, 64))
+    assert distance.shape == (2, 3) and (distance > 0).all()
