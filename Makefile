@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # The legged-manipulator simulator; `--no-deps` because its metadata pins numpy<2 (see pyproject.toml).
 ROBOSUITE := robosuite==1.5.2
 
-.PHONY: install system-deps test demo benchmarks clean
+.PHONY: install system-deps test demo benchmarks bench clean
 
 install: $(STAMP)
 
@@ -36,6 +36,12 @@ test: install
 
 demo: install
 	HF_HUB_OFFLINE=1 $(PY) examples/demo.py
+
+# The closed-loop benchmark (hours; not part of CI): record, train, evaluate, rewrite BENCHMARKS.md.
+# `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU).
+MODEL ?= decowam,act,diffusion
+bench: install
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --models $(MODEL)
 
 benchmarks: install
 	$(PY) benchmarks/bench_inference.py

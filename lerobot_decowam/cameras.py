@@ -41,3 +41,12 @@ def current_frame(batch: dict[str, Any], config) -> torch.Tensor:
         image = image.unsqueeze(0) if image.ndim == 3 else image
         return _resize_frames(image, tuple(int(v) for v in config.image_size))
     return camera_video(batch, config)[:, :, 0]
+
+
+def future_frame_padding(batch: dict, config) -> torch.Tensor:
+    """`[B, T]` True where a loaded frame lies past its episode's end (any camera's `*_is_pad`)."""
+    keys = [f"{key}_is_pad" for key in config.image_features if f"{key}_is_pad" in batch]
+    reference = next(batch[key] for key in config.image_features if key in batch)
+    if not keys:
+        return torch.zeros(reference.shape[:2], dtype=torch.bool, device=reference.device)
+    return torch.stack([batch[key].bool() for key in keys]).any(dim=0)

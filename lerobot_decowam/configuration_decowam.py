@@ -75,6 +75,9 @@ class DecowamConfig(FastWAMConfig):
     text_encoder_model_id: str = WAN22_DIFFUSERS_MODEL_ID
     # Precomputed per-task text contexts (a converted dataset's `meta/armdog/text_embeddings.safetensors`).
     text_embeddings_path: str | None = None
+    # Training only: VAE latents of the dataset computed once (`decowam-cache-latents`); samples then load
+    # only their current camera frame. Not saved with checkpoints.
+    latent_cache: str | None = None
     # `lerobot-eval` then writes the imagined future beside each rollout (`pred_episode_*.mp4`); acting
     # also denoises the video tokens, at their cost, with unchanged actions.
     save_predicted_video: bool = False
@@ -206,6 +209,11 @@ class DecowamConfig(FastWAMConfig):
             raise ValueError(
                 f"`base_indices` {self.base_indices} must index the state too (proprio_dim={self.proprio_dim})."
             )
+
+    @property
+    def observation_delta_indices(self) -> list[int] | None:
+        # With cached latents the future frames are not decoded at all: only the current one is loaded.
+        return None if self.latent_cache else super().observation_delta_indices
 
     @property
     def has_base(self) -> bool:

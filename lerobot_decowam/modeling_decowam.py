@@ -14,6 +14,7 @@ from lerobot.utils.constants import OBS_STATE
 from torch import Tensor
 
 from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_vae, vae_weights_sha256
+from .backbone.latent_cache import LatentCache
 from .backbone.reference import (
     WEIGHTS_FILE,
     check_architecture,
@@ -22,7 +23,7 @@ from .backbone.reference import (
     read_backbone_weights,
     resolve_backbone_dir,
 )
-from .cameras import camera_video, current_frame
+from .cameras import camera_video, current_frame, future_frame_padding
 from .checkpoints import HUB_KWARGS, checkpoint_file, load_stage2_weights, save_paths_weights
 from .configuration_decowam import DecowamConfig
 from .evaluation.imagined_video import imagined_timeline, video_frames
@@ -49,6 +50,7 @@ class DecowamPolicy(FastWAMPolicy):
             table.check_compatible(config)
         encoder = self.model.encode_prompt if self.model.text_encoder is not None else None
         self.prompt_contexts = PromptContexts(config.prompt_template, encoder, table)
+        self.latent_cache = LatentCache(config.latent_cache, config) if config.latent_cache else None
         self.last_predicted_latents: Tensor | None = None  # read by `lerobot-eval` (see `imagined_video`)
 
     # ---- construction -------------------------------------------------------------------------
@@ -160,18 +162,20 @@ class DecowamPolicy(FastWAMPolicy):
 
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         table = self.prompt_contexts.table
-        configured = self.config.text_embeddings_path
+        configured, cache = self.config.text_embeddings_path, self.config.latent_cache
         if table is not None:
             # Bundle the precomputed contexts; a relative path resolves against the checkpoint.
             table.save(save_directory)
             self.config.text_embeddings_path = EMBEDDINGS_FILE
+        # The latent cache belongs to one training dataset; a checkpoint loads and predicts frames.
+        self.config.latent_cache = None
         try:
             if not self.saves_paths_only:
                 super()._save_pretrained(save_directory, state_dict=state_dict)
                 return
             self.config._save_pretrained(save_directory)
         finally:
-            self.config.text_embeddings_path = configured
+            self.config.text_embeddings_path, self.config.latent_cache = configured, cache
         save_paths_weights(state_dict if state_dict is not None else self.state_dict(), save_directory)
 
     @classmethod
@@ -210,8 +214,16 @@ class DecowamPolicy(FastWAMPolicy):
 
     def _batch_to_training_sample(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         sample = dict(batch)
-        if "video" not in sample:
+        if self.latent_cache is not None and "video" not in sample:
+            sample["video_latents"], sample["image_is_pad"] = self.latent_cache.lookup(batch["index"])
+            # FastWAM validates the clip's shape; a zero-stride stand-in holds no frames.
+            height, width = self.config.image_size
+            shape = (len(batch["index"]), 3, self.config.model_video_frames, height, width)
+            sample["video"] = torch.zeros((), device=sample["video_latents"].device).expand(shape)
+        elif "video" not in sample:
             sample["video"] = camera_video(batch, self.config)
+            # The video loss skips future frames past the episode's end (LeRobot repeats its last frame).
+            sample.setdefault("image_is_pad", future_frame_padding(batch, self.config))
         batch_size = sample["video"].shape[0]
         sample["context"], sample["context_mask"] = self._text_context(batch, batch_size)
         if self.config.proprio_dim is not None and "proprio" not in sample:

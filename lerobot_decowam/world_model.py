@@ -36,6 +36,7 @@ class DecowamWorldModel(FastWAM):
     def __init__(self, *, paths: DecowamPaths, **fastwam_kwargs: Any) -> None:
         super().__init__(**fastwam_kwargs)
         self.paths = paths.to(self.device)
+        self._cached_latents: torch.Tensor | None = None
         if paths.adapters is not None:
             for index, layer in enumerate(self.mot.layers):
                 layer.register_forward_hook(partial(_adapt_video_tokens, paths.adapters, index), with_kwargs=True)
@@ -111,6 +112,22 @@ class DecowamWorldModel(FastWAM):
     infer = infer_joint
 
     # ---- training -----------------------------------------------------------------------------
+
+    def build_inputs(self, sample: dict[str, Any], tiled: bool = False) -> dict[str, Any]:
+        """FastWAM's training inputs; `sample["video_latents"]` (a latent cache's) replaces encoding the video."""
+        cached = sample.get("video_latents")
+        if cached is None:
+            return super().build_inputs(sample, tiled=tiled)
+        self._cached_latents = cached.to(device=self.device, dtype=self.torch_dtype)
+        try:
+            return super().build_inputs(sample, tiled=tiled)
+        finally:
+            self._cached_latents = None
+
+    def _encode_video_latents(self, video_tensor, *args, **kwargs):
+        if self._cached_latents is not None:
+            return self._cached_latents
+        return super()._encode_video_latents(video_tensor, *args, **kwargs)
 
     def training_loss(self, sample: dict[str, Any], tiled: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
         """lambda_v L_video + lambda_a L_action (+ the paths' losses), with every term in the metrics."""

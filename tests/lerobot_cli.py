@@ -17,20 +17,26 @@ def run(command: list[str], cwd: Path, timeout: int = 900) -> str:
     return result.stdout + result.stderr
 
 
-def train_args(dataset: Path, repo_id: str, output: Path, steps: int = 2, *extra: str) -> list[str]:
-    """`lerobot-train` arguments for a short CPU run of the tiny DECOWAM preset on a local dataset."""
+def train_args(
+    dataset: Path, repo_id: str, output: Path, steps: int = 2, *extra: str, policy: str = "decowam"
+) -> list[str]:
+    """`lerobot-train` arguments for a short CPU run on a local dataset: the tiny DECOWAM preset, or
+    with `policy` another LeRobot policy whose type and options `extra` gives."""
+    chosen = ["--policy.type=decowam", "--policy.preset=tiny"] if policy == "decowam" else []
     return [
         "-m", "lerobot.scripts.lerobot_train",
         f"--dataset.repo_id={repo_id}", f"--dataset.root={dataset}", "--dataset.video_backend=pyav",
-        "--policy.type=decowam", "--policy.preset=tiny", "--policy.device=cpu", "--policy.push_to_hub=false",
+        *chosen, "--policy.device=cpu", "--policy.push_to_hub=false",
         "--batch_size=2", "--num_workers=0", f"--steps={steps}", f"--save_freq={steps}", "--log_freq=1",
         "--wandb.enable=false", f"--output_dir={output}", *extra,
     ]  # fmt: skip
 
 
-def lerobot_train(dataset: Path, repo_id: str, output: Path, *extra: str, steps: int = 2) -> tuple[Path, str]:
+def lerobot_train(
+    dataset: Path, repo_id: str, output: Path, *extra: str, steps: int = 2, policy: str = "decowam"
+) -> tuple[Path, str]:
     """Train in a subprocess; returns the last checkpoint's `pretrained_model` directory and the log."""
-    log = run([sys.executable, *train_args(dataset, repo_id, output, steps, *extra)], cwd=output.parent)
+    log = run([sys.executable, *train_args(dataset, repo_id, output, steps, *extra, policy=policy)], cwd=output.parent)
     return output / "checkpoints" / "last" / "pretrained_model", log
 
 

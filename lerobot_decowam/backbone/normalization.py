@@ -37,15 +37,27 @@ def backbone_statistics(backbone_dir: Path) -> dict[str, dict[str, np.ndarray]]:
             "pass --policy.stage2_normalization=dataset to normalize with this dataset's."
         )
     pipeline = PolicyProcessorPipeline.from_pretrained(backbone_dir, config_filename=PREPROCESSOR_FILE)
-    for step in pipeline.steps:
-        if isinstance(step, NormalizerProcessorStep):
-            stats = {key: step.stats[key] for key in NORMALIZED_KEYS if key in (step.stats or {})}
-            if stats:
-                return {key: {k: np.asarray(v) for k, v in value.items()} for key, value in stats.items()}
+    stats = normalizer_statistics(pipeline)
+    if stats:
+        return stats
     raise ValueError(
         f"Backbone {backbone_dir}'s preprocessor holds no statistics for {list(NORMALIZED_KEYS)}; "
         "pass --policy.stage2_normalization=dataset to normalize with this dataset's."
     )
+
+
+def normalizer_statistics(pipeline: PolicyProcessorPipeline) -> dict[str, dict[str, np.ndarray]]:
+    """The state/action statistics a preprocessor's normalizer step holds (empty if it has none)."""
+    for step in pipeline.steps:
+        if isinstance(step, NormalizerProcessorStep):
+            stats = {key: step.stats[key] for key in NORMALIZED_KEYS if key in (step.stats or {})}
+            return {key: {k: np.asarray(v) for k, v in value.items()} for key, value in stats.items()}
+    return {}
+
+
+def statistics_differ(gap: dict[str, dict[str, float]], tolerance: float = 1e-3) -> bool:
+    """Whether a `statistics_gap` is more than float round-off."""
+    return any(g["mean_shift_std"] > tolerance or g["std_ratio"] > 1 + tolerance for g in gap.values())
 
 
 def statistics_gap(ours: dict[str, dict[str, Any]], theirs: dict[str, dict[str, Any]]) -> dict[str, dict[str, float]]:

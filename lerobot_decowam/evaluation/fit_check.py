@@ -3,7 +3,7 @@
 A fresh Stage-1 policy is built for the dataset with LeRobot's `make_policy`, trained with its
 own processor, optimizer preset (and scheduler preset, if any) and gradient clipping on the
 samples of one episode, which are decoded once and kept in memory. Every `eval_every` steps
-it is replayed on a fixed, evenly spread set of that episode's samples (`replay_policy`). A
+it is replayed on a fixed, evenly spread set of that episode's samples (`replay.predict_samples`). A
 working pipeline drives the action error far below that of always predicting the mean
 action; a broken normalization, loss wiring or sampler does not, whatever the step count.
 """
@@ -21,7 +21,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from tqdm import tqdm
 
 from ..configuration_decowam import DecowamConfig
-from .replay import replay_policy
+from .replay import factor_channels, predict_samples, score
 
 
 @dataclass
@@ -92,7 +92,9 @@ def fit_episode(
     rng = np.random.default_rng(seed)
 
     def replay_now(step: int) -> None:
-        result, _ = replay_policy(policy, preprocessor, items, replayed, with_video=False)
+        result, _ = score(
+            predict_samples(policy, preprocessor, items, replayed, with_video=False), factor_channels(policy.config)
+        )
         curve.steps.append(step)
         curve.a_mse.append(result.a_mse)
         curve.a_roughness.append(result.a_roughness)

@@ -75,11 +75,13 @@ def plot_learning_curves(
     path: str | Path,
     goal: float | None = None,
     smooth: int = 25,
+    loss_steps: dict[str, Sequence[int]] | None = None,
 ) -> Path:
     """Two panels: replayed metrics against training steps (log scale), and each loss term per step.
 
     `replayed` maps a label to one value per entry of `steps`; each loss curve is a running mean
-    over `smooth` steps, so the flow-matching loss's noise-level sampling does not hide its trend.
+    over `smooth` entries, so the flow-matching loss's noise-level sampling does not hide its trend.
+    `loss_steps` gives each loss curve's training steps where they are not 1, 2, 3, ...
     """
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     for label, values in replayed.items():
@@ -93,10 +95,11 @@ def plot_learning_curves(
         values = np.asarray(values, dtype=np.float64)
         window = max(1, min(smooth, len(values)))
         running = np.convolve(values, np.ones(window) / window, mode="valid")
-        bottom.plot(np.arange(window, len(values) + 1), running, label=name, linewidth=1)
+        at = np.asarray(loss_steps[name]) if loss_steps else np.arange(1, len(values) + 1)
+        bottom.plot(at[window - 1 :], running, label=name, linewidth=1)
     bottom.set_yscale("log")
     bottom.set_xlabel("training step")
-    bottom.set_ylabel(f"loss (mean of {smooth} steps)")
+    bottom.set_ylabel(f"loss (running mean of {smooth})" if smooth > 1 else "loss")
     bottom.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

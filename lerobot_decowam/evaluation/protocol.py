@@ -11,12 +11,25 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import torch
+from draccus.utils import ParsingError
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 
+from ..backbone.normalization import normalizer_statistics, statistics_differ, statistics_gap
 from .plots import plot_action_chunks, plot_frames
-from .replay import DEFAULT_SEED, ReplayResult, load_replay_dataset, replay, replay_samples
+from .replay import (
+    DEFAULT_SEED,
+    ReplayResult,
+    chunk_start,
+    factor_channels,
+    load_policy,
+    load_replay_dataset,
+    predict_samples,
+    replay_samples,
+    score,
+)
 
 SPLITS_FILE = Path("meta") / "armdog" / "splits.json"
 # (field, column title, lower is better); rows missing a field (no video) show a dash.
@@ -61,37 +74,47 @@ def checkpoint_config(name: str, checkpoint: str | Path) -> PreTrainedConfig:
         raise ValueError(f"Checkpoint {name!r} ({checkpoint}) has no config.json; expected a pretrained_model folder.")
     try:
         return PreTrainedConfig.from_pretrained(checkpoint)
-    except (OSError, ValueError) as exc:  # Hub errors (offline, not found, bad id) are OSError or ValueError
-        where = "a local folder or a Hub id" if not local.exists() else "a readable config.json"
-        raise ValueError(f"Checkpoint {name!r} ({checkpoint}) cannot be loaded as {where}: {exc}") from exc
+    except (OSError, ValueError, ParsingError) as exc:  # Hub errors (offline, not found, bad id): OSError, ValueError
+        where = "a local folder or a Hub id" if not local.exists() else "a valid config.json"
+        # draccus wraps the config's own one-sentence error; that sentence is the one worth showing.
+        cause = exc.__cause__ if isinstance(exc, ParsingError) and exc.__cause__ is not None else exc
+        raise ValueError(f"Checkpoint {name!r} ({checkpoint}) cannot be loaded as {where}: {cause}") from exc
 
 
-def check_same_interface(checkpoints: dict[str, str | Path], meta: LeRobotDatasetMetadata) -> PreTrainedConfig:
-    """The first checkpoint's config, after checking every checkpoint reads and predicts the same things.
+def check_same_interface(checkpoints: dict[str, str | Path]) -> dict[str, PreTrainedConfig]:
+    """Every checkpoint's config, after checking they all predict the same action vector.
 
-    Replay compares models on identical inputs and targets, so the loaded frames and action
-    chunk (delta timestamps) and the input/output features must agree across checkpoints.
+    Policies may read the dataset differently (frames, history, chunk length): each loads it
+    through its own delta timestamps, and replay scores the action steps all of them predict.
     """
-    reference_name, reference, first = None, None, None
+    configs, reference_name, reference = {}, None, None
     for name, checkpoint in checkpoints.items():
         config = checkpoint_config(name, checkpoint)
-        if config.type != "decowam":
-            raise ValueError(f"Checkpoint {name!r} ({checkpoint}) is a {config.type!r} policy, expected 'decowam'.")
-        interface = {
-            "delta timestamps": resolve_delta_timestamps(config, meta),
-            "input features": sorted(config.input_features),
-            "output features": {k: list(f.shape) for k, f in config.output_features.items()},
-        }
+        outputs = {k: list(f.shape) for k, f in config.output_features.items()}
         if reference is None:
-            reference_name, reference, first = name, interface, config
-            continue
-        for what, value in interface.items():
-            if value != reference[what]:
-                raise ValueError(
-                    f"Checkpoints {reference_name!r} and {name!r} differ in their {what} "
-                    f"({reference[what]} against {value}); replay compares models on the same inputs and targets."
-                )
-    return first
+            reference_name, reference = name, outputs
+        elif outputs != reference:
+            raise ValueError(
+                f"Checkpoints {reference_name!r} and {name!r} differ in their output features "
+                f"({reference} against {outputs}); replay compares models on the same action targets."
+            )
+        configs[name] = config
+    return configs
+
+
+def statistics_note(name: str, checkpoint: str | Path, preprocessor, dataset_stats: dict) -> str | None:
+    """One sentence when `checkpoint` normalizes with other statistics than the dataset's, else None."""
+    gap = statistics_gap(dataset_stats, normalizer_statistics(preprocessor))
+    if not statistics_differ(gap):
+        return None
+    described = ", ".join(
+        f"{key} mean shift up to {g['mean_shift_std']:.2f} std and std ratio up to {g['std_ratio']:.2f}"
+        for key, g in gap.items()
+    )
+    return (
+        f"{name!r} was trained with other statistics than this dataset's ({described}); its chunks are "
+        "unnormalized with its own and scored in the dataset's."
+    )
 
 
 def compare(
@@ -123,14 +146,34 @@ def compare(
         raise ValueError(
             f"Episodes {missing} are not in the dataset at {dataset_root}, which holds {meta.total_episodes}."
         )
-    config = check_same_interface(checkpoints, meta)
-    dataset = load_replay_dataset(dataset_root, repo_id, config)
-    indices = replay_samples(dataset, episodes, samples, horizon=config.action_horizon)
-    results, examples = {}, {}
+    configs = check_same_interface(checkpoints)
+    # The channel roles of the first checkpoint that names them (DECOWAM's) score every policy's factors.
+    factors = next((f for f in map(factor_channels, configs.values()) if f), {})
+    views: dict[str, object] = {}
+
+    def view(config):
+        key = json.dumps(resolve_delta_timestamps(config, meta), sort_keys=True)
+        if key not in views:
+            views[key] = load_replay_dataset(dataset_root, repo_id, config)
+        return views[key]
+
+    horizon = min(len(c.action_delta_indices or [0]) - chunk_start(c) for c in configs.values())
+    indices = replay_samples(view(next(iter(configs.values()))), episodes, samples, horizon=horizon)
+    replayed, notes = {}, []
     for name, checkpoint in checkpoints.items():
-        results[name], examples[name] = replay(
-            checkpoint, dataset, indices, batch_size=batch_size, with_video=with_video, seed=seed, device=device
+        policy, preprocessor, postprocessor = load_policy(checkpoint, seed, device)
+        torch.manual_seed(seed)
+        replayed[name] = predict_samples(
+            policy, preprocessor, view(configs[name]), indices, batch_size, with_video, postprocessor, meta.stats
         )
+        note = statistics_note(name, checkpoint, preprocessor, meta.stats)
+        if note:
+            print(note)
+            notes.append(note)
+    steps = min(r.predicted.shape[1] for r in replayed.values())
+    results, examples = {}, {}
+    for name, r in replayed.items():
+        results[name], examples[name] = score(r, factors, steps)
 
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
@@ -141,20 +184,24 @@ def compare(
         "episodes": episodes,
         "indices": indices,
         "seed": seed,
+        "scored_steps": steps,
+        "statistics_notes": notes,
         "checkpoints": {name: str(path) for name, path in checkpoints.items()},
         "results": {name: r.as_dict() for name, r in results.items()},
     }
     (out / "replay.json").write_text(json.dumps(record, indent=2))
-    (out / "replay.md").write_text(markdown_table(results, len(indices)))
-    names = dataset.meta.features["action"]["names"] or []
-    channels = [c for c in PLOTTED_CHANNELS if c < config.output_features["action"].shape[0]]
+    (out / "replay.md").write_text(markdown_table(results, len(indices), steps, notes))
+    names = meta.features["action"]["names"] or []
+    channels = [c for c in PLOTTED_CHANNELS if c < meta.features["action"]["shape"][0]]
     plot_action_chunks(examples, names, channels, out / "action_chunk.png")
-    if with_video:
-        plot_frames(examples, out / "predicted_frames.png")
+    if any(e.predicted_frames is not None for e in examples.values()):
+        plot_frames({k: e for k, e in examples.items() if e.predicted_frames is not None}, out / "predicted_frames.png")
     return results
 
 
-def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
+def markdown_table(
+    results: dict[str, ReplayResult], samples: int, steps: int | None = None, notes: list[str] | None = None
+) -> str:
     """The replay table; each later row also shows its change against the first row, in percent."""
     with_video = any(r.f_mse is not None for r in results.values())
     # LPIPS stays in the table as "n/a" when it could not be computed, so its absence is visible.
@@ -180,12 +227,14 @@ def markdown_table(results: dict[str, ReplayResult], samples: int) -> str:
             cells.append(cell)
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     lines.append(
-        f"\n{samples} samples. A-* in normalized action units over the full action vector, A-MSE arm and "
+        f"\n{samples} samples{f', the first {steps} actions of each chunk' if steps else ''}. "
+        "A-* in the dataset's normalized action units over the full action vector, A-MSE arm and "
         "base over the arm (joints and gripper) and base-velocity channels; roughness is the mean squared "
         "change between consecutive predicted actions over the recorded one's (1: as smooth as the recording); "
         f"always predicting the mean action gives A-MSE {reference.a_mse_mean_action:#.4g}. "
         "F-MSE, PSNR (dB), global SSIM and LPIPS (AlexNet) on [0, 1] pixels, over recorded future frames.\n"
     )
+    lines.extend(f"{note}\n" for note in notes or [])
     missing = {r.lpips_unavailable for r in results.values() if r.lpips_unavailable}
     if missing:
         lines.append(f"LPIPS is unavailable: {'; '.join(sorted(missing))}.\n")

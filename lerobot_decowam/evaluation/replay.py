@@ -1,13 +1,15 @@
-"""Open-loop replay: predict from the current frame, state and instruction; compare with the recording.
+"""Open-loop replay: predict from the current observation and instruction; compare with the recording.
 
-The paper's protocol: a fixed set of samples from a fixed split, shared
-normalization and inputs for every model. Action metrics are in normalized
-units over the full 14-D interface (MSE, MAE, and the mean Euclidean error of
-each action vector), and A-MSE also per embodiment factor (the arm channels,
-joints and gripper, and the base-velocity channels); video metrics compare the
-predicted future frames with the recorded ones in [0, 1] pixels (F-MSE, PSNR,
-global SSIM). Sampling starts from the same seed for every checkpoint, so
-models are compared on the same noise.
+The paper's protocol: a fixed set of samples from a fixed split, the same inputs and one
+normalization for every model. Any LeRobot policy with `predict_action_chunk` can be scored
+(DECOWAM, FastWAM, ACT, Diffusion Policy): each reads the dataset through its own delta
+timestamps and preprocessor, its chunk is unnormalized with its own statistics and scored in
+the dataset's normalized units over the steps every compared policy predicts. Action metrics
+are MSE, MAE and the mean Euclidean error of each action vector over the full interface, A-MSE
+per embodiment factor (arm joints and gripper; base velocity) and the chunk's roughness; video
+metrics (policies with `predict_video`) compare the predicted future frames with the recorded
+ones in [0, 1] pixels (F-MSE, PSNR, global SSIM, LPIPS). Sampling starts from the same seed for
+every checkpoint, so models are compared on the same noise.
 """
 
 from __future__ import annotations
@@ -21,25 +23,15 @@ import torch
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
-from lerobot.policies.factory import make_pre_post_processors
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from tqdm import tqdm
 
-from ..cameras import camera_video
-from ..modeling_decowam import DecowamPolicy
+from ..cameras import camera_video, future_frame_padding
 from .frame_metrics import frame_mse, global_ssim, psnr
 from .lpips_metric import load_lpips, lpips_distance
 
 # FastWAM's default `inference_seed`: replay draws the noise a deployed checkpoint draws.
 DEFAULT_SEED = 42
-
-
-def future_frame_padding(batch: dict, config) -> torch.Tensor:
-    """`[B, T]` True where a loaded frame lies past its episode's end (any camera's `*_is_pad`)."""
-    keys = [f"{key}_is_pad" for key in config.image_features if f"{key}_is_pad" in batch]
-    reference = next(batch[key] for key in config.image_features if key in batch)
-    if not keys:
-        return torch.zeros(reference.shape[:2], dtype=torch.bool, device=reference.device)
-    return torch.stack([batch[key].bool() for key in keys]).any(dim=0)
 
 
 @dataclass
@@ -107,21 +99,44 @@ def load_replay_dataset(root: str | Path, repo_id: str, config) -> LeRobotDatase
 
 
 def load_policy(checkpoint: str | Path, seed: int = DEFAULT_SEED, device: str | None = None):
-    """A DECOWAM checkpoint and its saved preprocessor, sampling from `seed` (on `device` if given).
+    """(policy, preprocessor, postprocessor) of any LeRobot checkpoint, sampling from `seed` where it can.
 
-    `seed` replaces the checkpoint's `inference_seed`, so every checkpoint samples from the same
-    noise; `device` overrides the checkpoint's own (e.g. `cpu` for a checkpoint trained on `cuda`).
+    `seed` replaces a flow-matching checkpoint's `inference_seed`, so every checkpoint samples
+    from the same noise (others are seeded through torch); `device` overrides the checkpoint's own.
     """
     config = PreTrainedConfig.from_pretrained(checkpoint)
-    config.inference_seed = seed
+    if hasattr(config, "inference_seed"):
+        config.inference_seed = seed
     if device is not None:
         config.device = device
-    policy = DecowamPolicy.from_pretrained(checkpoint, config=config)
+    policy = get_policy_class(config.type).from_pretrained(checkpoint, config=config)
     overrides = {"device_processor": {"device": device}} if device is not None else {}
-    preprocessor, _ = make_pre_post_processors(
+    preprocessor, postprocessor = make_pre_post_processors(
         policy.config, pretrained_path=str(checkpoint), preprocessor_overrides=overrides
     )
-    return policy, preprocessor
+    return policy, preprocessor, postprocessor
+
+
+def chunk_start(config) -> int:
+    """Where the current step sits in the policy's loaded action window (Diffusion Policy loads past ones)."""
+    indices = list(config.action_delta_indices or [0])
+    return indices.index(0) if 0 in indices else 0
+
+
+@dataclass
+class Replayed:
+    """One policy's predictions on the replay samples, before scoring.
+
+    Actions are `[N, K, A]` in the scoring units (the dataset's normalized units, or the policy's
+    own where no dataset statistics were given); `valid` `[N, K]` marks recorded (unpadded) steps.
+    """
+
+    predicted: torch.Tensor
+    recorded: torch.Tensor
+    valid: torch.Tensor
+    frame_errors: dict[str, list[float]]
+    lpips_unavailable: str | None
+    example_frames: tuple[np.ndarray, np.ndarray] | None
 
 
 @torch.no_grad()
@@ -133,71 +148,78 @@ def replay(
     with_video: bool = True,
     seed: int = DEFAULT_SEED,
     device: str | None = None,
+    factors: dict[str, list[int]] | None = None,
 ) -> tuple[ReplayResult, ReplayExample]:
-    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices` (see `replay_policy`)."""
-    policy, preprocessor = load_policy(checkpoint, seed, device)
-    return replay_policy(policy, preprocessor, dataset, indices, batch_size, with_video)
+    """Replay metrics of the checkpoint at `checkpoint` on dataset `indices` in the dataset's units."""
+    policy, preprocessor, postprocessor = load_policy(checkpoint, seed, device)
+    torch.manual_seed(seed)
+    replayed = predict_samples(
+        policy, preprocessor, dataset, indices, batch_size, with_video, postprocessor, dataset.meta.stats
+    )
+    return score(replayed, factors if factors is not None else factor_channels(policy.config))
+
+
+def factor_channels(config) -> dict[str, list[int]]:
+    """The action channels of each embodiment factor a config names (DECOWAM's channel roles)."""
+    roles = (("a_mse_arm", getattr(config, "arm_indices", [])), ("a_mse_base", getattr(config, "base_indices", [])))
+    return {name: list(channels) for name, channels in roles if channels}
+
+
+def _normalizer(stats: dict, device) -> tuple[torch.Tensor, torch.Tensor]:
+    mean = torch.as_tensor(np.asarray(stats["action"]["mean"]), dtype=torch.float32, device=device)
+    std = torch.as_tensor(np.asarray(stats["action"]["std"]), dtype=torch.float32, device=device)
+    return mean, std + 1e-8  # LeRobot's MEAN_STD epsilon
 
 
 @torch.no_grad()
-def replay_policy(
-    policy: DecowamPolicy,
+def predict_samples(
+    policy,
     preprocessor,
     dataset: LeRobotDataset | list[dict],
     indices: list[int],
     batch_size: int = 4,
     with_video: bool = True,
-) -> tuple[ReplayResult, ReplayExample]:
-    """Replay metrics of `policy` on `dataset[i]` for `indices`, and the first sample's prediction.
+    postprocessor=None,
+    dataset_stats: dict | None = None,
+) -> Replayed:
+    """Run `policy` on `dataset[i]` for `indices` (a LeRobotDataset loaded with its delta timestamps, or items).
 
-    `dataset` is a LeRobotDataset loaded with the policy's delta timestamps, or a list of its items.
+    With `postprocessor` and `dataset_stats`, chunks are unnormalized with the policy's own statistics
+    and normalized with the dataset's, and so are the recorded actions; otherwise both stay in the
+    policy's normalized units.
     """
     policy.eval()
-    # The action error of each embodiment factor, over the channels the config gives it.
-    factors = {
-        name: channels
-        for name, channels in (("a_mse_arm", policy.config.arm_indices), ("a_mse_base", policy.config.base_indices))
-        if channels
-    }
-    sums: dict[str, float] = {}
-    weight = 0.0
-    steps_sq = {"predicted": 0.0, "recorded": 0.0}
+    start = chunk_start(policy.config)
+    predicted_all, recorded_all, valid_all = [], [], []
     frame_errors: dict[str, list[float]] = {"f_mse": [], "psnr": [], "ssim": [], "lpips": []}
     metrics = [("f_mse", frame_mse), ("psnr", psnr), ("ssim", global_ssim)]
+    with_video = with_video and hasattr(policy, "predict_video")
     lpips_unavailable = None
     if with_video:
         lpips_model, lpips_unavailable = load_lpips()
         if lpips_model is not None:
             metrics.append(("lpips", partial(lpips_distance, lpips_model)))
-    example = None
-    for start in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
-        items = [dataset[i] for i in indices[start : start + batch_size]]
-        batch = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
-        batch["task"] = [item["task"] for item in items]
-        batch = preprocessor(batch)
+    example_frames = None
+    for first in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
+        items = [dataset[i] for i in indices[first : first + batch_size]]
+        raw = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
+        raw["task"] = [item["task"] for item in items]
+        batch = preprocessor(dict(raw))
+        if hasattr(policy, "reset"):
+            policy.reset()  # policies that queue observations or actions start afresh on every sample
         # Actions from the action-only sampler a deployed policy acts with, frames from the joint one.
         predicted = policy.predict_action_chunk(batch)
-        recorded = batch["action"].to(predicted.device)
-        valid = (
-            (~batch["action_is_pad"]).to(predicted.dtype)
-            if "action_is_pad" in batch
-            else torch.ones(recorded.shape[:2], device=recorded.device)
-        )
-        error = predicted - recorded
-        per_step = {
-            "a_mse": error.pow(2).mean(dim=2),
-            "a_mae": error.abs().mean(dim=2),
-            "a_l2": error.norm(dim=2),
-            "a_mse_mean_action": recorded.pow(2).mean(dim=2),
-            **{name: error[..., channels].pow(2).mean(dim=2) for name, channels in factors.items()},
-        }
-        for name, values in per_step.items():
-            sums[name] = sums.get(name, 0.0) + float((values * valid).sum())
-        weight += float(valid.sum())
-        pairs = valid[:, 1:] * valid[:, :-1]
-        for name, chunk in (("predicted", predicted), ("recorded", recorded)):
-            steps_sq[name] += float(((chunk[:, 1:] - chunk[:, :-1]).pow(2).mean(dim=2) * pairs).sum())
-        frames = recorded_frames = None
+        recorded = batch["action"][:, start:].to(predicted.device)
+        if postprocessor is not None and dataset_stats is not None:
+            mean, std = _normalizer(dataset_stats, "cpu")
+            predicted = (postprocessor(predicted).float().cpu() - mean) / std
+            recorded = (raw["action"][:, start:].float() - mean) / std
+        pad = batch.get("action_is_pad")
+        valid = (~pad[:, start:]).float() if pad is not None else torch.ones(recorded.shape[:2])
+        steps = min(predicted.shape[1], recorded.shape[1])
+        predicted_all.append(predicted[:, :steps].float().cpu())
+        recorded_all.append(recorded[:, :steps].float().cpu())
+        valid_all.append(valid[:, :steps].float().cpu())
         if with_video:
             frames = policy.predict_video(batch)
             recorded_frames = camera_video(batch, policy.config).permute(0, 2, 1, 3, 4)[:, 1:]
@@ -205,19 +227,52 @@ def replay_policy(
             recorded_future = ~future_frame_padding(batch, policy.config)[:, 1:]
             for name, metric in metrics:
                 frame_errors[name].extend(metric(frames, recorded_frames)[recorded_future].tolist())
-        if example is None:
-            example = ReplayExample(
-                predicted[0].cpu().numpy(),
-                recorded[0].cpu().numpy(),
-                None if frames is None else frames[0].cpu().numpy(),
-                None if recorded_frames is None else recorded_frames[0].cpu().numpy(),
-            )
-    result = ReplayResult(samples=len(indices), **{name: total / weight for name, total in sums.items()})
-    if steps_sq["recorded"] > 0:
-        result.a_roughness = steps_sq["predicted"] / steps_sq["recorded"]
-    if frame_errors["f_mse"]:
-        for name, values in frame_errors.items():
+            if example_frames is None:
+                example_frames = (frames[0].cpu().numpy(), recorded_frames[0].cpu().numpy())
+    steps = min(chunk.shape[1] for chunk in predicted_all)
+    return Replayed(
+        torch.cat([c[:, :steps] for c in predicted_all]),
+        torch.cat([c[:, :steps] for c in recorded_all]),
+        torch.cat([c[:, :steps] for c in valid_all]),
+        frame_errors,
+        lpips_unavailable if with_video else None,
+        example_frames,
+    )
+
+
+def score(
+    replayed: Replayed, factors: dict[str, list[int]], horizon: int | None = None
+) -> tuple[ReplayResult, ReplayExample]:
+    """Replay metrics over the first `horizon` steps of every chunk (all it predicted if None)."""
+    steps = replayed.predicted.shape[1] if horizon is None else min(horizon, replayed.predicted.shape[1])
+    predicted, recorded = replayed.predicted[:, :steps], replayed.recorded[:, :steps]
+    valid = replayed.valid[:, :steps]
+    error = predicted - recorded
+    per_step = {
+        "a_mse": error.pow(2).mean(dim=2),
+        "a_mae": error.abs().mean(dim=2),
+        "a_l2": error.norm(dim=2),
+        "a_mse_mean_action": recorded.pow(2).mean(dim=2),
+        **{name: error[..., channels].pow(2).mean(dim=2) for name, channels in factors.items()},
+    }
+    weight = float(valid.sum())
+    result = ReplayResult(
+        samples=len(predicted), **{name: float((values * valid).sum()) / weight for name, values in per_step.items()}
+    )
+    pairs = valid[:, 1:] * valid[:, :-1]
+    rough = [float(((c[:, 1:] - c[:, :-1]).pow(2).mean(dim=2) * pairs).sum()) for c in (predicted, recorded)]
+    if rough[1] > 0:
+        result.a_roughness = rough[0] / rough[1]
+    if replayed.frame_errors["f_mse"]:
+        for name, values in replayed.frame_errors.items():
             if values:
                 setattr(result, name, float(np.mean(values)))
-        result.lpips_unavailable = lpips_unavailable
+        result.lpips_unavailable = replayed.lpips_unavailable
+    frames = replayed.example_frames
+    example = ReplayExample(
+        predicted[0].numpy(),
+        recorded[0].numpy(),
+        None if frames is None else frames[0],
+        None if frames is None else frames[1],
+    )
     return result, example

@@ -9,12 +9,13 @@ import pytest
 import torch
 
 from lerobot_decowam.armdog.splits import compute_splits
+from lerobot_decowam.cameras import future_frame_padding
 from lerobot_decowam.cli.replay import main as replay_cli
 from lerobot_decowam.configuration_decowam import DecowamConfig
 from lerobot_decowam.evaluation.frame_metrics import SSIM_C1, frame_mse, global_ssim, psnr
 from lerobot_decowam.evaluation.lpips_metric import alexnet_weights_path, load_lpips, lpips_distance
 from lerobot_decowam.evaluation.protocol import SPLITS_FILE, compare, markdown_table, split_episodes
-from lerobot_decowam.evaluation.replay import ReplayResult, future_frame_padding, replay_samples
+from lerobot_decowam.evaluation.replay import ReplayResult, replay_samples
 
 from ..lerobot_cli import lerobot_train
 
@@ -85,13 +86,20 @@ def test_bad_requests_get_one_sentence(checkpoint, toy_dataset, tmp_path, capsys
     other = tmp_path / "other"
     shutil.copytree(checkpoint, other)
     config = json.loads((other / "config.json").read_text())
-    config["action_horizon"] = config["n_action_steps"] = 24
+    config["output_features"]["action"]["shape"] = [7]
     (other / "config.json").write_text(json.dumps(config))
     base = ["--dataset-root", str(toy_dataset), "--repo-id", "local/toy", "--output", str(tmp_path / "out")]
-
     assert replay_cli([*base, "--episodes", "0", "--checkpoint", f"a={checkpoint}", "--checkpoint", f"b={other}"]) == 2
     error = capsys.readouterr().err
-    assert "Checkpoints 'a' and 'b' differ in their delta timestamps" in error and error.count("\n") == 1
+    assert "'b'" in error and "action feature shape must be (14,), got (7,)" in error and error.count("\n") == 1
+
+    config.update(action_dim=7, arm_indices=list(range(7)), base_indices=[])
+    for expert in ("action_dit_config", "video_dit_config"):
+        config[expert]["action_dim"] = 7
+    (other / "config.json").write_text(json.dumps(config))
+    assert replay_cli([*base, "--episodes", "0", "--checkpoint", f"a={checkpoint}", "--checkpoint", f"b={other}"]) == 2
+    error = capsys.readouterr().err
+    assert "Checkpoints 'a' and 'b' differ in their output features" in error and error.count("\n") == 1
 
     assert replay_cli([*base, "--episodes", "0,7", "--checkpoint", str(checkpoint)]) == 2
     assert "Episodes [7] are not in the dataset" in capsys.readouterr().err
@@ -154,3 +162,46 @@ def test_lpips_is_unavailable_without_alexnet_weights_and_computed_with_them(tmp
     assert torch.allclose(lpips_distance(model, frames, frames), torch.zeros(2, 3), atol=1e-6)
     distance = lpips_distance(model, frames, torch.rand(2, 3, 3, 64, 64))
     assert distance.shape == (2, 3) and (distance > 0).all()
+
+
+def test_checkpoints_with_other_chunks_and_statistics_are_scored_in_the_datasets_units(
+    checkpoint, toy_dataset, tmp_path
+):
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.policies.factory import make_pre_post_processors
+
+    short = tmp_path / "short"
+    shutil.copytree(checkpoint, short)
+    config = json.loads((short / "config.json").read_text())
+    config["action_horizon"] = config["n_action_steps"] = 24
+    (short / "config.json").write_text(json.dumps(config))
+    # The same weights, but normalizing with other statistics than the dataset's.
+    shifted = tmp_path / "shifted"
+    shutil.copytree(checkpoint, shifted)
+    shift = {"mean": torch.full((14,), 0.5), "std": torch.full((14,), 2.0)}
+    stats = {key: dict(shift) for key in ("observation.state", "action")}
+    for pipeline in make_pre_post_processors(PreTrainedConfig.from_pretrained(shifted), dataset_stats=stats):
+        pipeline.save_pretrained(shifted)
+    checkpoints = {"first": checkpoint, "short": short, "shifted": shifted}
+    results = compare(checkpoints, toy_dataset, "local/toy", tmp_path / "out", episodes=[0, 1], samples=3,
+                      batch_size=3, with_video=False)  # fmt: skip
+    record = json.loads((tmp_path / "out" / "replay.json").read_text())
+    assert record["scored_steps"] == 24
+    assert len(record["statistics_notes"]) == 1 and record["statistics_notes"][0].startswith("'shifted' was trained")
+    assert "the first 24 actions of each chunk" in (tmp_path / "out" / "replay.md").read_text()
+    # The mean-action scale is the dataset's for every checkpoint; predictions differ with the statistics.
+    assert len({r.a_mse_mean_action for r in results.values()}) == 1
+    assert results["shifted"].a_mse != results["first"].a_mse
+
+
+def test_an_act_checkpoint_is_scored_on_actions_only(checkpoint, toy_dataset, tmp_path):
+    act, _ = lerobot_train(
+        toy_dataset, "local/toy", tmp_path / "act", "--policy.type=act", "--policy.pretrained_backbone_weights=null",
+        "--policy.chunk_size=32", "--policy.n_action_steps=32", steps=2, policy="act",
+    )  # fmt: skip
+    results = compare({"DECOWAM": checkpoint, "ACT": act}, toy_dataset, "local/toy", tmp_path / "out",
+                      episodes=[0], samples=2, batch_size=2)  # fmt: skip
+    assert results["ACT"].f_mse is None and results["DECOWAM"].f_mse is not None
+    assert results["ACT"].a_mse > 0 and results["ACT"].a_mse_arm is not None
+    assert json.loads((tmp_path / "out" / "replay.json").read_text())["scored_steps"] == 32
+    assert "| ACT |" in (tmp_path / "out" / "replay.md").read_text()

@@ -17,9 +17,8 @@ from .conftest import live_batch, tiny_config
 
 
 def _stats(mean: float, std: float) -> dict:
-    return {
-        key: {"mean": torch.full((14,), float(mean)), "std": torch.full((14,), float(std))} for key in ("observation.state", "action")
-    }
+    value = {"mean": torch.full((14,), float(mean)), "std": torch.full((14,), float(std))}
+    return {key: {k: v.clone() for k, v in value.items()} for key in ("observation.state", "action")}
 
 
 @pytest.fixture

@@ -1,0 +1,114 @@
+"""VAE latents of a dataset computed once, so training neither decodes nor re-encodes the same clips.
+
+The VAE is frozen in both stages, so the latents of the clip a training sample starts at are
+the same every epoch. `build_latent_cache` encodes every dataset index's clip (the policy's
+`model_video_frames` frames, padded as LeRobot pads them) once and writes them, with each
+clip's frame padding mask, to `meta/decowam/latents-<key>.safetensors`. A policy trained with
+`--policy.latent_cache=<that file>` then loads only the current camera frame per sample (the
+cached latents replace the future frames) and looks its latents up by the sample's `index`.
+
+The cache is tied to what produced it: the VAE (kind, id and pinned hash), the image size,
+the cameras, the frame offsets and the dataset's metadata files. A cache that differs in any
+of them is refused with one sentence; it is a training-time input only and is not saved with
+checkpoints. Its size is `frames x 48 x latent frames x h x w` floats: about 18 KB a frame at
+`tiny` with 64x128 images, far too much at the paper's 320x384 (a GPU encodes those fast).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import torch
+from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+from safetensors import safe_open
+from safetensors.torch import save_file
+from tqdm import tqdm
+
+from ..cameras import camera_video, future_frame_padding
+
+CACHE_DIR = Path("meta") / "decowam"
+
+
+def dataset_fingerprint(root: str | Path) -> str:
+    """sha256 over the dataset's `meta/info.json` and episode metadata (frame counts, statistics, videos)."""
+    meta = Path(root) / "meta"
+    digest = hashlib.sha256()
+    for path in [meta / "info.json", *sorted((meta / "episodes").rglob("*.parquet"))]:
+        digest.update(path.relative_to(meta).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def cache_key(config, dataset_root: str | Path) -> dict:
+    """Everything the cached latents depend on, as JSON-friendly values."""
+    return {
+        "vae": [config.vae_kind, config.vae_model_id if config.vae_kind == "pretrained" else None, config.vae_sha256],
+        "image_size": list(config.image_size),
+        "cameras": sorted(config.image_features),
+        "frames": config.model_video_frames,
+        "frame_stride": config.action_video_freq_ratio,
+        "dataset": dataset_fingerprint(dataset_root),
+    }
+
+
+def _key_digest(key: dict) -> str:
+    return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@torch.no_grad()
+def build_latent_cache(policy, dataset_root: str | Path, repo_id: str, batch_size: int = 8) -> Path:
+    """Encode every index of the dataset at `dataset_root` with `policy`'s VAE; returns the cache file.
+
+    `policy` is a DECOWAM policy built for this dataset without a latent cache.
+    """
+    config = policy.config
+    if config.latent_cache:
+        raise ValueError("Build the latent cache with a policy config that does not already use one.")
+    meta = LeRobotDatasetMetadata(repo_id, root=dataset_root)
+    dataset = LeRobotDataset(
+        repo_id, root=dataset_root, delta_timestamps=resolve_delta_timestamps(config, meta), video_backend="pyav"
+    )
+    latents, padding = [], []
+    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
+    for batch in tqdm(loader, desc="encode latents", unit="batch"):
+        video = camera_video(batch, config).to(device=policy.model.device, dtype=policy.model.torch_dtype)
+        latents.append(policy.model._encode_video_latents(video).float().cpu())
+        padding.append(future_frame_padding(batch, config))
+    key = cache_key(config, dataset_root)
+    path = Path(dataset_root) / CACHE_DIR / f"latents-{_key_digest(key)}.safetensors"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tensors = {"latents": torch.cat(latents).contiguous(), "image_is_pad": torch.cat(padding).contiguous()}
+    save_file(tensors, str(path), metadata={"key": json.dumps(key, sort_keys=True)})
+    return path
+
+
+class LatentCache:
+    """The cached latents `[N, C, T, h, w]` and frame padding `[N, frames]` of every dataset index."""
+
+    def __init__(self, path: str | Path, config) -> None:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"Latent cache {path} does not exist; build it with `decowam-cache-latents` for this dataset."
+            )
+        with safe_open(str(path), framework="pt") as handle:
+            stored = json.loads((handle.metadata() or {}).get("key", "{}"))
+            self.latents = handle.get_tensor("latents")
+            self.image_is_pad = handle.get_tensor("image_is_pad")
+        expected = {k: v for k, v in cache_key(config, path.parents[2]).items()}
+        for name, value in expected.items():
+            if stored.get(name) != value:
+                raise ValueError(
+                    f"Latent cache {path} was built for {name}={stored.get(name)!r}, but this policy and dataset "
+                    f"have {value!r}; rebuild it with `decowam-cache-latents`."
+                )
+
+    def lookup(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(latents `[B, C, T, h, w]`, frame padding `[B, frames]`) of the dataset indices `index [B]`."""
+        index = index.long().cpu()
+        if index.numel() and (index.min() < 0 or index.max() >= len(self.latents)):
+            raise IndexError(f"Dataset index {int(index.max())} is outside the latent cache's {len(self.latents)}.")
+        return self.latents[index], self.image_is_pad[index]
