@@ -17,7 +17,7 @@ from lerobot.policies.factory import make_policy
 
 from ..backbone.latent_cache import build_latent_cache
 from ..configuration_decowam import DecowamConfig
-from .fit_check import config_override
+from .overrides import config_override
 
 
 def main(argv: list[str] | None = None) -> int:

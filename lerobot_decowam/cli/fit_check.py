@@ -17,16 +17,7 @@ from pathlib import Path
 from ..configuration_decowam import DecowamConfig
 from ..evaluation.fit_check import fit_episode
 from ..evaluation.plots import plot_learning_curves
-
-
-def config_override(text: str) -> tuple[str, object]:
-    name, sep, value = text.partition("=")
-    if not sep or not name:
-        raise argparse.ArgumentTypeError(f"--set {text!r} must be FIELD=JSON, e.g. optimizer_lr=3e-4.")
-    try:
-        return name, json.loads(value)
-    except json.JSONDecodeError:
-        return name, value  # a bare string, e.g. preset=small
+from .overrides import config_override
 
 
 def main(argv: list[str] | None = None) -> int:
