@@ -23,6 +23,7 @@ import json
 import os
 import re
 import shutil
+import statistics
 import subprocess
 import sys
 import time
@@ -104,7 +105,7 @@ def train(work: Path, data: Path, name: str) -> float:
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
     common = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={data}", "--dataset.video_backend=pyav",
               f"--dataset.episodes={episodes}", "--policy.device=cpu", "--policy.push_to_hub=false",
-              "--num_workers=1", "--wandb.enable=false", "--log_freq=100", "--save_freq=1000"]  # fmt: skip
+              "--num_workers=1", "--wandb.enable=false", f"--log_freq={LOG_FREQ}", "--save_freq=1000"]  # fmt: skip
     train_cli = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
     started = time.perf_counter()
     if "resume_from" in spec:
@@ -132,7 +133,7 @@ def evaluate(work: Path, name: str, episodes: int) -> Path:
         return info
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0", f"--eval.n_episodes={episodes}",
-         "--eval.batch_size=1", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
+         "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
         work / f"{name}_eval.log")  # fmt: skip
     return info
 
@@ -140,17 +141,46 @@ def evaluate(work: Path, name: str, episodes: int) -> Path:
 LOG_FIELD = re.compile(r"(\w+):(-?[\d.]+(?:e[-+]?\d+)?)")
 
 
-def logged_losses(log: Path) -> dict[str, list[tuple[int, float]]]:
-    """Every `loss*` term `lerobot-train` logged, as (step, value) pairs."""
-    losses: dict[str, list[tuple[int, float]]] = {}
-    for line in log.read_text().replace("\r", "\n").splitlines():
+LOG_FREQ = 100
+
+
+def logged_intervals(work: Path, name: str) -> list[tuple[int, dict[str, float]]]:
+    """(step, fields) of every interval `lerobot-train` logged for `name`.
+
+    LeRobot prints steps rounded (`step:1K`), so a line's step is counted from the log frequency,
+    after the steps of the run a resumed model continues.
+    """
+    resumed = MODELS[name].get("resume_from")
+    step = STAGE1_STEPS if resumed else 0
+    intervals = []
+    for line in (work / f"{name}.log").read_text().replace("\r", "\n").splitlines():
         fields = dict(LOG_FIELD.findall(line))
-        if "step" not in fields or "loss" not in fields:
-            continue
+        if "updt_s" in fields and "loss" in fields:
+            step += LOG_FREQ
+            intervals.append((step, {key: float(value) for key, value in fields.items() if key != "step"}))
+    return intervals
+
+
+def logged_losses(work: Path, name: str) -> dict[str, list[tuple[int, float]]]:
+    """Every loss term `lerobot-train` logged for `name`, as (step, value) pairs."""
+    losses: dict[str, list[tuple[int, float]]] = {}
+    for step, fields in logged_intervals(work, name):
         for key, value in fields.items():
-            if key.startswith("loss") or key.startswith("q_") or key.startswith("ba_"):
-                losses.setdefault(key, []).append((int(fields["step"]), float(value)))
+            if key.startswith(("loss", "q_", "ba_")):
+                losses.setdefault(key, []).append((step, value))
     return losses
+
+
+def step_seconds(work: Path, name: str) -> float:
+    """Training time from LeRobot's own step timers: the steps times the median `updt_s + data_s`.
+
+    Unlike the wall time it leaves out start-up, checkpoint saving, and intervals slowed by other
+    work on the machine; a resumed run adds the time of the run it continues.
+    """
+    intervals = logged_intervals(work, name)
+    median = statistics.median(f["updt_s"] + f["data_s"] for _, f in intervals)
+    resumed = MODELS[name].get("resume_from")
+    return LOG_FREQ * len(intervals) * median + (step_seconds(work, resumed) if resumed else 0.0)
 
 
 def learning_curves(work: Path, data: Path, name: str) -> dict:
@@ -172,7 +202,7 @@ def learning_curves(work: Path, data: Path, name: str) -> dict:
         steps.append(int(folder.name))
         a_mse.append(result.a_mse)
         mean_action.append(result.a_mse_mean_action)
-    losses = logged_losses(work / f"{name}.log")
+    losses = logged_losses(work, name)
     curve = {"steps": steps, "a_mse": a_mse, "a_mse_mean_action": mean_action[-1], "losses": losses}
     plot_learning_curves(
         steps,
@@ -210,11 +240,11 @@ def update_benchmarks_md(work: Path, names: list[str], seconds: dict[str, float]
     """Replace the closed-loop section of BENCHMARKS.md with this run's tables, plots and videos."""
     FIGURES.mkdir(exist_ok=True)
     lines = [BEGIN, "", (work / "stage_progress.md").read_text().strip(), ""]
-    lines += ["| model | training wall time (min) | videos |", "|---|---:|---|"]
+    lines += ["| model | training time (min) | wall time (min) | videos |", "|---|---:|---:|---|"]
     for name in names:
         videos = example_videos(work, name)
         links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.items()))
-        lines.append(f"| {name} | {seconds[name] / 60:.0f} | {links} |")
+        lines.append(f"| {name} | {step_seconds(work, name) / 60:.0f} | {seconds[name] / 60:.0f} | {links} |")
     shutil.copyfile(work / "stage_progress.png", FIGURES / "stage_progress.png")
     lines += ["", "![stage progress](figures/stage_progress.png)", ""]
     for name in names:
