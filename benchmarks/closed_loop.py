@@ -41,7 +41,7 @@ DECOWAM = [
     "--policy.type=decowam", "--policy.preset=tiny", "--policy.image_size=[64,128]",
     "--policy.n_action_steps=8", "--policy.optimizer_lr=3e-4", "--batch_size=8",
 ]  # fmt: skip
-STAGE1_STEPS, STAGE2_STEPS = 4000, 1000
+STAGE1_STEPS, STAGE2_STEPS = 3000, 1000
 MODELS = {
     "decowam_stage1": {"family": "decowam", "args": [*DECOWAM, f"--steps={STAGE1_STEPS}"]},
     "decowam_stage1_control": {
