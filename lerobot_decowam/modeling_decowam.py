@@ -215,6 +215,8 @@ class DecowamPolicy(FastWAMPolicy):
     def _batch_to_training_sample(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         sample = dict(batch)
         if self.latent_cache is not None and "video" not in sample:
+            if "index" not in batch:
+                raise KeyError("With `latent_cache`, training batches need LeRobot's `index` of each sample.")
             sample["video_latents"], sample["image_is_pad"] = self.latent_cache.lookup(batch["index"])
             # FastWAM validates the clip's shape; a zero-stride stand-in holds no frames.
             height, width = self.config.image_size
