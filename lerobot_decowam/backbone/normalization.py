@@ -19,6 +19,8 @@ import numpy as np
 from lerobot.processor import NormalizerProcessorStep, PolicyProcessorPipeline
 from lerobot.utils.constants import ACTION, OBS_STATE
 
+from .reference import resolve_backbone_dir
+
 logger = logging.getLogger(__name__)
 
 PREPROCESSOR_FILE = "policy_preprocessor.json"
@@ -70,7 +72,8 @@ def statistics_gap(ours: dict[str, dict[str, Any]], theirs: dict[str, dict[str, 
         mean_b, std_b = (np.asarray(theirs[key][s], dtype=np.float64) for s in ("mean", "std"))
         if mean_a.shape != mean_b.shape:
             raise ValueError(
-                f"The backbone's `{key}` statistics have shape {mean_b.shape}, but this dataset's have {mean_a.shape}."
+                f"`{key}` statistics of shapes {mean_a.shape} and {mean_b.shape} cannot be compared: "
+                "the two were computed for different feature sizes."
             )
         # Constant channels (padding) have std 0 in both; they count as unshifted and unscaled.
         scale = np.where(std_b > 1e-8, std_b, 1.0)
@@ -86,8 +89,6 @@ def stage2_statistics(config, dataset_stats: dict[str, dict[str, Any]] | None) -
         return dataset_stats
     if config.stage2_normalization not in CHOICES:
         raise ValueError(f"`stage2_normalization` must be one of {CHOICES}, got {config.stage2_normalization!r}.")
-    from .reference import resolve_backbone_dir
-
     backbone_dir, _ = resolve_backbone_dir(config.backbone_path, config.backbone_revision)
     theirs = backbone_statistics(backbone_dir)
     gap = statistics_gap(dataset_stats or {}, theirs) if dataset_stats else {}
