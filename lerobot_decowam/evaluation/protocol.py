@@ -16,6 +16,7 @@ from draccus.utils import ParsingError
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+from lerobot.utils.import_utils import register_third_party_plugins
 
 from ..backbone.normalization import normalizer_statistics, statistics_differ, statistics_gap
 from .plots import plot_action_chunks, plot_frames
@@ -72,6 +73,7 @@ def checkpoint_config(name: str, checkpoint: str | Path) -> PreTrainedConfig:
     local = Path(checkpoint)
     if local.exists() and not (local / "config.json").is_file():
         raise ValueError(f"Checkpoint {name!r} ({checkpoint}) has no config.json; expected a pretrained_model folder.")
+    register_third_party_plugins()  # policy types of other installed plugins, as lerobot-eval does
     try:
         return PreTrainedConfig.from_pretrained(checkpoint)
     except (OSError, ValueError, ParsingError) as exc:  # Hub errors (offline, not found, bad id): OSError, ValueError

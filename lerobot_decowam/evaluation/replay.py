@@ -24,8 +24,10 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+from lerobot.utils.import_utils import register_third_party_plugins
 from tqdm import tqdm
 
+from .. import configuration_decowam  # noqa: F401  (registers the `decowam` policy type)
 from ..cameras import camera_video, future_frame_padding
 from .frame_metrics import frame_mse, global_ssim, psnr
 from .lpips_metric import load_lpips, lpips_distance
@@ -104,6 +106,7 @@ def load_policy(checkpoint: str | Path, seed: int = DEFAULT_SEED, device: str | 
     `seed` replaces a flow-matching checkpoint's `inference_seed`, so every checkpoint samples
     from the same noise (others are seeded through torch); `device` overrides the checkpoint's own.
     """
+    register_third_party_plugins()  # other installed policy plugins, as lerobot-eval does
     config = PreTrainedConfig.from_pretrained(checkpoint)
     if hasattr(config, "inference_seed"):
         config.inference_seed = seed

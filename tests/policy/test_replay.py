@@ -205,3 +205,20 @@ def test_an_act_checkpoint_is_scored_on_actions_only(checkpoint, toy_dataset, tm
     assert results["ACT"].a_mse > 0 and results["ACT"].a_mse_arm is not None
     assert json.loads((tmp_path / "out" / "replay.json").read_text())["scored_steps"] == 32
     assert "| ACT |" in (tmp_path / "out" / "replay.md").read_text()
+
+
+def test_the_replay_command_runs_in_a_fresh_interpreter(checkpoint, toy_dataset, tmp_path):
+    """`decowam-replay` must register the policy types itself: nothing else imports DECOWAM's config first."""
+    import subprocess
+    import sys
+
+    from ..lerobot_cli import ENV
+
+    result = subprocess.run(
+        [sys.executable, "-m", "lerobot_decowam.cli.replay", "--dataset-root", str(toy_dataset), "--repo-id",
+         "local/toy", "--episodes", "0", "--checkpoint", f"tiny={checkpoint}", "--samples", "2", "--no-video",
+         "--output", str(tmp_path / "out")],
+        capture_output=True, text=True, env=ENV, timeout=600,
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert "| tiny |" in result.stdout
