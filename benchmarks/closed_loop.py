@@ -148,10 +148,10 @@ def logged_intervals(work: Path, name: str) -> list[tuple[int, dict[str, float]]
     """(step, fields) of every interval `lerobot-train` logged for `name`.
 
     LeRobot prints steps rounded (`step:1K`), so a line's step is counted from the log frequency,
-    after the steps of the run a resumed model continues.
+    after the Stage-1 steps a resumed or Stage-2 model starts from.
     """
-    resumed = MODELS[name].get("resume_from")
-    step = STAGE1_STEPS if resumed else 0
+    spec = MODELS[name]
+    step = STAGE1_STEPS if "resume_from" in spec or "backbone" in spec else 0
     intervals = []
     for line in (work / f"{name}.log").read_text().replace("\r", "\n").splitlines():
         fields = dict(LOG_FIELD.findall(line))
@@ -183,11 +183,13 @@ def step_seconds(work: Path, name: str) -> float:
     return LOG_FREQ * len(intervals) * median + (step_seconds(work, resumed) if resumed else 0.0)
 
 
-def learning_curves(work: Path, data: Path, name: str) -> dict:
-    """Held-out replay A-MSE of every saved checkpoint of `name`, and its logged losses, as a plot."""
+def replay_curve(work: Path, data: Path, name: str) -> tuple[list[int], list[float], float]:
+    """(total training steps, held-out replay A-MSE, mean-action A-MSE) of every saved checkpoint of `name`.
+
+    A Stage-2 model counts its backbone's steps too, so every model shares one step axis.
+    """
     from lerobot.configs.policies import PreTrainedConfig
 
-    from lerobot_decowam.evaluation.plots import plot_learning_curves
     from lerobot_decowam.evaluation.protocol import split_episodes
     from lerobot_decowam.evaluation.replay import load_replay_dataset, replay, replay_samples
 
@@ -196,23 +198,40 @@ def learning_curves(work: Path, data: Path, name: str) -> dict:
     dataset = load_replay_dataset(data, REPO_ID, config)
     episodes, _ = split_episodes(data, "val")
     indices = replay_samples(dataset, episodes, 32, horizon=config.action_horizon)
-    steps, a_mse, mean_action = [], [], []
+    offset = STAGE1_STEPS if "backbone" in MODELS[name] else 0
+    steps, a_mse, mean_action = [], [], 0.0
     for folder in saved:
         result, _ = replay(folder / "pretrained_model", dataset, indices, with_video=False, device="cpu")
-        steps.append(int(folder.name))
+        steps.append(offset + int(folder.name))
         a_mse.append(result.a_mse)
-        mean_action.append(result.a_mse_mean_action)
+        mean_action = result.a_mse_mean_action
+    return steps, a_mse, mean_action
+
+
+def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
+    """`name`'s replay curve and logged losses as a plot, continuing the run it starts from (`curves`)."""
+    from lerobot_decowam.evaluation.plots import plot_learning_curves
+
+    steps, a_mse, mean_action = replay_curve(work, data, name)
     losses = logged_losses(work, name)
-    curve = {"steps": steps, "a_mse": a_mse, "a_mse_mean_action": mean_action[-1], "losses": losses}
+    start = MODELS[name].get("backbone") or MODELS[name].get("resume_from")
+    if start is not None:
+        # Its first point is where it starts: the backbone (Stage 2's paths start as the identity) or
+        # the resumed run; a resumed run's log holds only its own steps.
+        before = curves[start]
+        cut = sum(1 for step in before["steps"] if step <= STAGE1_STEPS) if "backbone" in MODELS[name] else 0
+        steps, a_mse = before["steps"][:cut] + steps, before["a_mse"][:cut] + a_mse
+        if "resume_from" in MODELS[name]:
+            losses = {key: before["losses"].get(key, []) + pairs for key, pairs in losses.items()}
     plot_learning_curves(
         steps,
-        {"held-out A-MSE": a_mse, "mean action": mean_action},
+        {"held-out A-MSE": a_mse, "mean action": [mean_action] * len(steps)},
         {key: [value for _, value in pairs] for key, pairs in losses.items()},
         work / f"{name}_curves.png",
         smooth=1,
         loss_steps={key: [step for step, _ in pairs] for key, pairs in losses.items()},
     )
-    return curve
+    return {"steps": steps, "a_mse": a_mse, "a_mse_mean_action": mean_action, "losses": losses}
 
 
 FIGURES = REPO / "benchmarks" / "figures"
@@ -275,7 +294,10 @@ def main() -> None:
     args.work.mkdir(parents=True, exist_ok=True)
     data = record(args.work)
     seconds = {name: train(args.work, data, name) for name in names}
-    curves = {name: learning_curves(args.work, data, name) for name in names if MODELS[name]["family"] == "decowam"}
+    curves: dict[str, dict] = {}
+    for name in names:  # MODELS lists every run after the one it starts from
+        if MODELS[name]["family"] == "decowam":
+            curves[name] = learning_curves(args.work, data, name, curves)
     (args.work / "learning_curves.json").write_text(json.dumps(curves, indent=1))
     evals = {name: evaluate(args.work, name, args.episodes) for name in names}
     progress = [sys.executable, "-m", "lerobot_decowam.sim.legged.progress", "--output", str(args.work)]
