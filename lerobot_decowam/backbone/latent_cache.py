@@ -98,8 +98,7 @@ class LatentCache:
             stored = json.loads((handle.metadata() or {}).get("key", "{}"))
             self.latents = handle.get_tensor("latents")
             self.image_is_pad = handle.get_tensor("image_is_pad")
-        expected = {k: v for k, v in cache_key(config, path.parents[2]).items()}
-        for name, value in expected.items():
+        for name, value in cache_key(config, path.parents[2]).items():
             if stored.get(name) != value:
                 raise ValueError(
                     f"Latent cache {path} was built for {name}={stored.get(name)!r}, but this policy and dataset "

@@ -21,7 +21,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from tqdm import tqdm
 
 from ..configuration_decowam import DecowamConfig
-from .replay import factor_channels, predict_samples, score
+from .replay import collate_items, factor_channels, predict_samples, score
 
 
 @dataclass
@@ -43,12 +43,6 @@ class FitCurve:
 
     def as_dict(self) -> dict:
         return {**asdict(self), "relative_a_mse": self.relative_a_mse}
-
-
-def _collate(items: list[dict]) -> dict:
-    batch = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
-    batch["task"] = [item["task"] for item in items]
-    return batch
 
 
 def fit_episode(
@@ -103,7 +97,7 @@ def fit_episode(
 
     policy.train()
     for step in tqdm(range(1, steps + 1), desc="fit", unit="step"):
-        batch = preprocessor(_collate([items[i] for i in rng.integers(0, count, batch_size)]))
+        batch = preprocessor(collate_items([items[i] for i in rng.integers(0, count, batch_size)]))
         loss, info = policy.forward(batch)
         optimizer.zero_grad()
         loss.backward()

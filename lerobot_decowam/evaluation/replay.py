@@ -126,6 +126,13 @@ def chunk_start(config) -> int:
     return indices.index(0) if 0 in indices else 0
 
 
+def collate_items(items: list[dict]) -> dict:
+    """LeRobotDataset items as one batch: tensors stacked, task strings listed."""
+    batch = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
+    batch["task"] = [item["task"] for item in items]
+    return batch
+
+
 @dataclass
 class Replayed:
     """One policy's predictions on the replay samples, before scoring.
@@ -202,21 +209,22 @@ def predict_samples(
         lpips_model, lpips_unavailable = load_lpips()
         if lpips_model is not None:
             metrics.append(("lpips", partial(lpips_distance, lpips_model)))
+    in_dataset_units = postprocessor is not None and dataset_stats is not None
+    if in_dataset_units:
+        mean, std = _normalizer(dataset_stats, "cpu")
     example_frames = None
     for first in tqdm(range(0, len(indices), batch_size), desc="replay", leave=False):
-        items = [dataset[i] for i in indices[first : first + batch_size]]
-        raw = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
-        raw["task"] = [item["task"] for item in items]
+        raw = collate_items([dataset[i] for i in indices[first : first + batch_size]])
         batch = preprocessor(dict(raw))
         if hasattr(policy, "reset"):
             policy.reset()  # policies that queue observations or actions start afresh on every sample
         # Actions from the action-only sampler a deployed policy acts with, frames from the joint one.
         predicted = policy.predict_action_chunk(batch)
-        recorded = batch["action"][:, start:].to(predicted.device)
-        if postprocessor is not None and dataset_stats is not None:
-            mean, std = _normalizer(dataset_stats, "cpu")
+        if in_dataset_units:
             predicted = (postprocessor(predicted).float().cpu() - mean) / std
             recorded = (raw["action"][:, start:].float() - mean) / std
+        else:
+            recorded = batch["action"][:, start:].to(predicted.device)
         pad = batch.get("action_is_pad")
         valid = (~pad[:, start:]).float() if pad is not None else torch.ones(recorded.shape[:2])
         steps = min(predicted.shape[1], recorded.shape[1])

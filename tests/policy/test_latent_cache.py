@@ -12,6 +12,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetad
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 
 from lerobot_decowam.backbone.latent_cache import LatentCache, build_latent_cache
+from lerobot_decowam.evaluation.replay import collate_items
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 from .conftest import tiny_config
@@ -20,10 +21,7 @@ REPO_ID = "local/toy"
 
 
 def _batch(dataset: LeRobotDataset, indices: list[int]) -> dict:
-    items = [dataset[i] for i in indices]
-    batch = {key: torch.stack([item[key] for item in items]) for key in items[0] if torch.is_tensor(items[0][key])}
-    batch["task"] = [item["task"] for item in items]
-    return batch
+    return collate_items([dataset[i] for i in indices])
 
 
 @pytest.fixture(scope="module")
