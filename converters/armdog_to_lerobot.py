@@ -148,6 +148,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{summary.converted} of {summary.inputs} episodes {state} {args.output_root} ({summary.frames} frames, "
         f"{summary.quarantined} quarantined, {summary.seconds:.1f} s)."
     )
+    if summary.reconverted:
+        print(f"converted again because their file changed: {', '.join(summary.reconverted)}.")
+    if summary.gone:
+        print(f"left out because their file is gone: {', '.join(summary.gone)}.")
     if not summary.ok:
         return 1
     if args.push_to_hub and summary.merged:

@@ -13,6 +13,7 @@ from .faults import Thresholds
 from .writer import VideoOptions
 
 WORK_DIR = ".armdog"
+RESUME_LOG = "resume.json"  # in the work folder: the sources a resumed run converted again
 
 
 class ConversionError(Exception):
@@ -85,6 +86,8 @@ class Summary:
     frames: int
     seconds: float
     merged: bool
+    reconverted: tuple[str, ...] = ()  # sources converted again because their file changed since
+    gone: tuple[str, ...] = ()  # sources with a finished part that are no longer in the raw root
 
     @property
     def ok(self) -> bool:

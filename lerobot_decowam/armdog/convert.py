@@ -3,9 +3,10 @@
 Work state lives under `<output_root>/.armdog/`: `run.json` (the options a resume must
 match), `parts/<key>/` (one finished one-episode dataset per converted source, complete
 once it holds its integrity record) and `quarantine/<key>.json` (one record per rejected
-source). A resumed run skips every source that already has one of the two, so nothing is
-redone or written twice. `merge_parts` then joins the parts, in source order, into the
-final dataset.
+source). A resumed run hashes every source that already has one of the two: one whose file
+still has the recorded sha256 is kept, one whose file changed is converted again (and listed
+in `resume.json`), so nothing unchanged is redone and nothing stale is published. `merge_parts`
+then joins the parts of the sources still present, in source order, into the final dataset.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import concurrent.futures as cf
 import json
 import logging
 import multiprocessing as mp
+import shutil
 import time
 import zlib
 from pathlib import Path
@@ -22,6 +24,7 @@ from tqdm import tqdm
 
 from . import __version__
 from .conversion_run import (  # noqa: F401  (ConversionError, ConvertConfig and Summary: this module's API)
+    RESUME_LOG,
     WORK_DIR,
     ConversionError,
     ConvertConfig,
@@ -72,6 +75,51 @@ def _sha256(raw_root: str | Path, scan: ScanResult) -> str | None:
     return scan.sha256 if scan.sha256 is not None else sha256_or_none(Path(raw_root) / scan.source)
 
 
+def _hash_task(raw_root: str, source: str) -> tuple[str, str | None]:
+    return source, sha256_or_none(Path(raw_root) / source)
+
+
+def _finished_record(work: Path, source: str) -> tuple[Path, dict] | None:
+    """(path, record) of `source`'s finished part or quarantine record in `work`, if it has one."""
+    key = part_key(source)
+    for path in (work / "parts" / key / RECORD_NAME, work / "quarantine" / f"{key}.json"):
+        if path.exists():
+            return path, json.loads(path.read_text())
+    return None
+
+
+def drop_changed_sources(work: Path, raw_root: Path, sources: list[str], pool: cf.Executor | None) -> list[str]:
+    """Remove the finished part or quarantine record of every source whose file changed since; returns them.
+
+    A source changed when its sha256 now differs from the one its record holds (a record of an
+    unreadable file holds none). Its part is deleted, so this run converts it again, and it is
+    added to the work folder's `RESUME_LOG` for `conversion.json`.
+    """
+    finished = {source: found for source in sources if (found := _finished_record(work, source)) is not None}
+    jobs = [(str(raw_root), source) for source in finished]
+    changed = []
+    hashes = tqdm(_map(pool, _hash_task, jobs), total=len(jobs), desc="re-check", unit="file", leave=False)
+    for source, sha256 in sorted(hashes):
+        path, record = finished[source]
+        if sha256 == record.get("sha256"):
+            continue
+        tqdm.write(
+            f"converting {source} again: the file changed since it was "
+            f"{'converted' if path.name == RECORD_NAME else 'quarantined'} "
+            f"(sha256 {str(record.get('sha256'))[:12]} then, {str(sha256)[:12]} now)."
+        )
+        if path.name == RECORD_NAME:
+            shutil.rmtree(path.parent)
+        else:
+            path.unlink()
+        changed.append(source)
+    if changed:
+        log = work / RESUME_LOG
+        before = json.loads(log.read_text())["reconverted"] if log.exists() else []
+        write_json(log, {"reconverted": sorted(set(before) | set(changed))})
+    return changed
+
+
 def _prepare_workdir(config: ConvertConfig) -> Path:
     out = config.output_root
     work = out / WORK_DIR
@@ -117,13 +165,21 @@ def _map(pool: cf.Executor | None, fn, jobs: list[tuple]):
         yield fut.result()
 
 
+def raw_files(raw_root: Path) -> list[Path]:
+    """Every episode file under `raw_root`; raises `ConversionError` when there is none."""
+    if not raw_root.is_dir():
+        raise ConversionError(f"--raw-root {raw_root} is not a directory.")
+    files = find_raw_files(raw_root)
+    if not files:
+        raise ConversionError(
+            f"--raw-root {raw_root} holds no episode files; expected <task_folder>/<episode>.hdf5 (or .h5) below it."
+        )
+    return files
+
+
 def scan_sources(config: ConvertConfig, pool: cf.Executor | None) -> tuple[list[str], list[ScanResult]]:
     """Sources of this run (shard applied) and their scan results in source order."""
-    if not config.raw_root.is_dir():
-        raise ConversionError(f"--raw-root {config.raw_root} is not a directory.")
-    files = [
-        p for p in find_raw_files(config.raw_root) if in_shard(p.relative_to(config.raw_root).as_posix(), config.shard)
-    ]
+    files = [p for p in raw_files(config.raw_root) if in_shard(p.relative_to(config.raw_root).as_posix(), config.shard)]
     sources = [p.relative_to(config.raw_root).as_posix() for p in files]
     jobs = [(str(config.raw_root), str(p), config.depth) for p in files]
     results = list(tqdm(_map(pool, _scan_task, jobs), total=len(jobs), desc="scan", unit="file", leave=False))
@@ -143,6 +199,7 @@ def convert(config: ConvertConfig) -> Summary:
             load_split_spec(config.splits)  # fail on a bad file before any work
         except ValueError as exc:
             raise ConversionError(str(exc)) from exc
+    raw_files(config.raw_root)  # before the output folder is created: an empty input writes nothing
     work = _prepare_workdir(config)
     _quiet_encoders()
     started = time.perf_counter()
@@ -159,6 +216,8 @@ def convert(config: ConvertConfig) -> Summary:
         layout = previous["layout"] if previous else majority_layout(scans)
         write_json(run_path, {"fixed": config.fixed(), "layout": layout, "shard": config.shard, "version": __version__})
         write_json(work / "inputs" / f"{_shard_name(config.shard)}.json", sources)
+        if previous is not None:
+            drop_changed_sources(work, config.raw_root, sources, pool)
 
         todo = []
         for scan in scans:
@@ -189,8 +248,8 @@ def convert(config: ConvertConfig) -> Summary:
             pool.shutdown()
 
     if config.shard is not None:
-        converted = len(list((work / "parts").glob(f"*/{RECORD_NAME}"))) if (work / "parts").exists() else 0
-        quarantined = len(list((work / "quarantine").glob("*.json"))) if (work / "quarantine").exists() else 0
+        converted = sum((work / "parts" / part_key(source) / RECORD_NAME).exists() for source in sources)
+        quarantined = sum((work / "quarantine" / f"{part_key(source)}.json").exists() for source in sources)
         return Summary(len(sources), converted, quarantined, frames, time.perf_counter() - started, merged=False)
 
     return merge_parts([config.output_root], config, started=started)

@@ -20,29 +20,44 @@ from pathlib import Path
 from lerobot.datasets.aggregate import aggregate_datasets
 
 from . import __version__
-from .conversion_run import WORK_DIR, ConversionError, ConvertConfig, Summary, quarantine_record, write_json
+from .conversion_run import RESUME_LOG, WORK_DIR, ConversionError, ConvertConfig, Summary, quarantine_record, write_json
 from .episode import RECORD_NAME
 
 logger = logging.getLogger(__name__)
 META_DIR = Path("meta") / "armdog"
 
 
-def _load_work(work: Path) -> tuple[list[str], list[tuple[dict, Path]], list[dict], dict]:
+@dataclass
+class _Work:
+    """What one work folder holds: its inputs, finished parts and quarantine records, and its resume log."""
+
+    run: dict
+    sources: list[str]
+    parts: list[tuple[dict, Path]]
+    quarantine: list[dict]
+    reconverted: list[str]
+    gone: list[str]  # sources with a record here that its latest run no longer found
+
+
+def _load_work(work: Path) -> _Work:
+    """Read `work`; records of sources missing from its latest inputs are left out and listed in `gone`."""
     run = json.loads((work / "run.json").read_text())
     sources: list[str] = []
     for f in sorted((work / "inputs").glob("*.json")):
         sources.extend(json.loads(f.read_text()))
-    parts = (
-        [(json.loads(p.read_text()), p.parent) for p in sorted((work / "parts").glob(f"*/{RECORD_NAME}"))]
-        if (work / "parts").exists()
-        else []
+    present = set(sources)
+    parts = [(json.loads(p.read_text()), p.parent) for p in sorted(work.glob(f"parts/*/{RECORD_NAME}"))]
+    quarantine = [json.loads(p.read_text()) for p in sorted(work.glob("quarantine/*.json"))]
+    gone = sorted({r["source"] for r, _ in parts} | {q["source"] for q in quarantine} - present)
+    log = work / RESUME_LOG
+    return _Work(
+        run=run,
+        sources=sources,
+        parts=[(r, root) for r, root in parts if r["source"] in present],
+        quarantine=[q for q in quarantine if q["source"] in present],
+        reconverted=json.loads(log.read_text())["reconverted"] if log.exists() else [],
+        gone=gone,
     )
-    quarantine = (
-        [json.loads(p.read_text()) for p in sorted((work / "quarantine").glob("*.json"))]
-        if (work / "quarantine").exists()
-        else []
-    )
-    return sources, parts, quarantine, run
 
 
 def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float | None = None) -> Summary:
@@ -52,16 +67,21 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
     inputs: set[str] = set()
     parts: list[tuple[dict, Path]] = []
     quarantine: list[dict] = []
-    runs = []
+    runs, reconverted, gone = [], set(), set()
     for root in shard_roots:
         work = root / WORK_DIR
         if not (work / "run.json").exists():
             raise ConversionError(f"{root} holds no conversion work folder {WORK_DIR}/ to merge.")
-        s, p, q, run = _load_work(work)
-        inputs.update(s)
-        parts.extend(p)
-        quarantine.extend(q)
-        runs.append(run)
+        loaded = _load_work(work)
+        inputs.update(loaded.sources)
+        parts.extend(loaded.parts)
+        quarantine.extend(loaded.quarantine)
+        runs.append(loaded.run)
+        reconverted.update(loaded.reconverted)
+        gone.update(loaded.gone)
+    gone -= inputs  # a source another shard still has is not gone
+    for source in sorted(gone):
+        logger.warning("left out %s: its raw file is gone since it was converted.", source)
     for run in runs[1:]:
         if run["fixed"] != runs[0]["fixed"] or run["layout"] != runs[0]["layout"]:
             raise ConversionError("the shards were converted with different options or layouts; they cannot be merged.")
@@ -127,7 +147,16 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
 
         embeddings = write_task_embeddings(out, tasks, preset=config.text_encoder)
     frames = sum(r["frames"] for r in records)
-    summary = Summary(len(inputs), len(records), len(quarantine), frames, time.perf_counter() - started, merged=True)
+    summary = Summary(
+        len(inputs),
+        len(records),
+        len(quarantine),
+        frames,
+        time.perf_counter() - started,
+        merged=True,
+        reconverted=tuple(sorted(reconverted & inputs)),
+        gone=tuple(sorted(gone)),
+    )
     conversion = {
         "converter": "lerobot_decowam.armdog",
         "converter_version": __version__,
@@ -144,6 +173,9 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         },
         "text_embeddings": embeddings,
         "splits_manifest_hash": splits["manifest_hash"] if splits else None,
+        # What resuming changed: sources converted again because their file changed, and finished
+        # sources left out because their file is gone. Both empty for a run that was not resumed.
+        "resume": {"reconverted": list(summary.reconverted), "sources_gone": list(summary.gone)},
         "seconds": round(summary.seconds, 3),
     }
     write_json(meta / "conversion.json", conversion)
