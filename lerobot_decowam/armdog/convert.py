@@ -32,7 +32,7 @@ from .conversion_run import (  # noqa: F401  (ConversionError, ConvertConfig and
     quarantine_record,
     write_json,
 )
-from .episode import RECORD_NAME, EpisodeOptions, convert_episode
+from .episode import RECORD_NAME, EpisodeOptions, convert_episode, task_folder
 from .merge import merge_parts
 from .rejection import Rejected
 from .scan import ScanResult, majority_layout, mark_duplicates, part_key, scan_file, sha256_or_none
@@ -192,14 +192,16 @@ def convert(config: ConvertConfig) -> Summary:
         raise ConversionError(f"--fps must be a positive integer, got {config.fps}.")
     if config.workers < 1:
         raise ConversionError(f"--workers must be at least 1, got {config.workers}.")
+    # Before the output folder is created: an empty input or a bad splits file writes nothing.
+    files = raw_files(config.raw_root)
     if config.splits is not None:
-        from .splits import load_split_spec
+        from .splits import check_globs_match, load_split_spec
 
+        folders = {task_folder(p.relative_to(config.raw_root).as_posix()) for p in files}
         try:
-            load_split_spec(config.splits)  # fail on a bad file before any work
+            check_globs_match(load_split_spec(config.splits), folders, config.splits)
         except ValueError as exc:
             raise ConversionError(str(exc)) from exc
-    raw_files(config.raw_root)  # before the output folder is created: an empty input writes nothing
     work = _prepare_workdir(config)
     _quiet_encoders()
     started = time.perf_counter()

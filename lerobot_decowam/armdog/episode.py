@@ -212,6 +212,12 @@ class _Hasher(threading.Thread):
         return self.digest
 
 
+def task_folder(source: str) -> str:
+    """The task folder of a source path relative to the raw root ("" for a file directly in it)."""
+    parts = Path(source).parts
+    return parts[0] if len(parts) > 1 else ""
+
+
 def convert_episode(path: Path, source: str, part_root: Path, options: EpisodeOptions, fingerprint: str) -> dict:
     """Convert one raw file into a one-episode LeRobotDataset at `part_root` and return its record.
 
@@ -262,14 +268,13 @@ def convert_episode(path: Path, source: str, part_root: Path, options: EpisodeOp
     except Rejected:
         shutil.rmtree(part_root, ignore_errors=True)
         raise
-    task_folder = Path(source).parts[0] if len(Path(source).parts) > 1 else ""
     record = {
         "episode_index": None,  # assigned when parts are merged, in source order
         "source": source,
         "sha256": sha256,
         "fingerprint": fingerprint,
         "episode_id": episode.episode_id,
-        "task_folder": task_folder,
+        "task_folder": task_folder(source),
         "instruction": episode.instruction,
         "frames": int(len(grid)),
         "duration_s": len(grid) / options.fps,

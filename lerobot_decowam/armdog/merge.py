@@ -128,6 +128,9 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
                 shutil.rmtree(out / name)
             if (tmp / name).exists():
                 shutil.move(str(tmp / name), str(out / name))
+        shutil.rmtree(tmp)
+        with contextlib.suppress(OSError):  # a shard root's work folder holds its parts still
+            (out / WORK_DIR).rmdir()
     meta = out / META_DIR
     meta.mkdir(parents=True, exist_ok=True)
     records = [r for r, _ in kept]
@@ -161,7 +164,8 @@ def merge_parts(shard_roots: list[Path], config: ConvertConfig, started: float |
         "converter": "lerobot_decowam.armdog",
         "converter_version": __version__,
         "raw_schema_version": 1,
-        "arguments": config.to_dict(),
+        # The options the episodes were converted with (a `--merge-shards` command repeats none of them).
+        "arguments": {**config.to_dict(), **runs[0]["fixed"]},
         "layout": runs[0]["layout"],
         "counts": {
             "inputs": len(inputs),

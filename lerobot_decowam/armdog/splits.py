@@ -15,23 +15,55 @@ from pathlib import Path
 import yaml
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, except that a mapping key given twice is an error, not a silent overwrite."""
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"split {key!r} is given twice", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _yaml_problem(exc: yaml.YAMLError) -> str:
+    """PyYAML's multi-line report as one clause: the problem and where it is."""
+    problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+    mark = getattr(exc, "problem_mark", None)
+    return problem if mark is None else f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
+
+
 def load_split_spec(path: Path) -> dict[str, list[str]]:
     """Read a YAML mapping of split name to a list of task-folder glob patterns."""
     try:
-        spec = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise ValueError(f"--splits {path} cannot be read as YAML ({exc}).") from exc
+        spec = yaml.load(Path(path).read_text(), Loader=_UniqueKeyLoader)
+    except OSError as exc:
+        raise ValueError(f"--splits {path} cannot be read ({exc.strerror or exc}).") from exc
+    except yaml.YAMLError as exc:
+        raise ValueError(f"--splits {path} cannot be read as YAML ({_yaml_problem(exc)}).") from exc
     if not isinstance(spec, dict) or not spec:
         raise ValueError(f"--splits {path} must be a non-empty mapping of split name to a list of globs.")
     for name, globs in spec.items():
-        if (
-            not isinstance(name, str)
-            or not isinstance(globs, list)
-            or not globs
-            or not all(isinstance(g, str) for g in globs)
-        ):
+        if not isinstance(name, str):
+            raise ValueError(f"split name {name!r} in {path} must be a string (quote it).")
+        if not isinstance(globs, list) or not globs or not all(isinstance(g, str) for g in globs):
             raise ValueError(f"split {name!r} in {path} must map to a non-empty list of glob strings, got {globs!r}.")
     return {name: list(globs) for name, globs in spec.items()}
+
+
+def check_globs_match(spec: dict[str, list[str]], task_folders: set[str], path: Path) -> None:
+    """Raise `ValueError` for a glob that selects none of `task_folders` (a typo would publish an empty split)."""
+    for name, globs in spec.items():
+        for glob in globs:
+            if not any(fnmatch.fnmatchcase(folder, glob) for folder in task_folders):
+                raise ValueError(
+                    f"split {name!r} in {path}: glob {glob!r} matches no task folder of the raw root "
+                    f"(it has {sorted(task_folders)})."
+                )
 
 
 def compute_splits(records: list[dict], spec: dict[str, list[str]]) -> dict:

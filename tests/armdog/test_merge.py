@@ -125,3 +125,18 @@ def test_rotated_files_match_lerobot_appends_and_decode_the_chosen_frames(shard,
             item = ds[start + k]
             assert decode_frame_index(item[VIDEO].numpy()) == idx["head"][k] % (1 << INDEX_BITS)
             np.testing.assert_array_equal(item["observation.state"].numpy(), arrays["observation.state"][k])
+
+
+def test_a_merge_records_the_options_the_parts_were_converted_with(shard, tmp_path):
+    """`--merge-shards SHARDS --output-root OUT --repo-id NAME`, as the conversion guide writes it, repeats no
+    conversion option; `conversion.json`, published with the dataset, must still name the options its episodes
+    were converted with (here h264 video), not the merge command's defaults."""
+    root, config = shard
+    bare = ConvertConfig(raw_root=None, output_root=tmp_path / "out", repo_id=config.repo_id, keep_parts=True)
+    merge.merge_parts([root], replace(bare, text_encoder="none"))
+    arguments = json.loads((tmp_path / "out/meta/armdog/conversion.json").read_text())["arguments"]
+    info = json.loads((tmp_path / "out/meta/info.json").read_text())
+    assert info["features"][VIDEO]["info"]["video.codec"] == config.video.vcodec == "h264"
+    converted_with = json.loads(json.dumps(config.to_dict()))
+    for option in ("fps", "image_size", "depth", "thresholds", "video"):
+        assert arguments[option] == converted_with[option], option

@@ -50,7 +50,8 @@ def test_garbage_file_is_unreadable(raw_root):
     path = raw_root / "t" / "junk.hdf5"
     path.parent.mkdir()
     path.write_bytes(b"not an hdf5 file" * 100)
-    assert rejected(path).reason == "unreadable"
+    err = rejected(path)
+    assert err.reason == "unreadable" and err.detail.startswith("cannot open as HDF5 (")
 
 
 def test_unknown_schema_version(make_episode):
@@ -93,11 +94,16 @@ def test_unknown_root_attribute(make_episode):
     assert err.reason == "schema" and "operator" in err.detail
 
 
-def test_missing_instruction(make_episode):
+@pytest.mark.parametrize("instruction", [None, "   "], ids=["missing", "blank"])
+def test_missing_instruction(make_episode, instruction):
     path, _ = make_episode()
     with h5py.File(path, "a") as f:
-        del f.attrs["instruction"]
-    assert rejected(path).reason == "schema"
+        if instruction is None:
+            del f.attrs["instruction"]
+        else:
+            f.attrs["instruction"] = instruction
+    err = rejected(path)
+    assert err.reason == "schema" and "root attribute instruction is missing or empty" in err.detail
 
 
 @pytest.mark.parametrize(
@@ -126,3 +132,31 @@ def test_fingerprint_ignores_name_and_attributes(make_episode):
         prints.append(recording_fingerprint(ep))
         ep.close()
     assert prints[0] == prints[1] != prints[2]
+
+
+def fingerprint(path) -> str:
+    ep = read_episode(path)
+    try:
+        return recording_fingerprint(ep)
+    finally:
+        ep.close()
+
+
+@pytest.mark.parametrize(
+    "dataset, index, counts",
+    [
+        ("command/base_velocity", (5, 0), True),  # one commanded value
+        ("gripper/position", (7,), True),  # one measured value
+        ("arm/t", (3,), True),  # one sample time
+        ("camera/head/t", (2,), True),  # one camera frame time
+        ("camera/head/rgb", (2, 0, 0, 0), False),  # pixels are left out
+    ],
+)
+def test_fingerprint_follows_every_stream_value_and_clock(make_episode, dataset, index, counts):
+    original, _ = make_episode("t/a.hdf5", seed=3)
+    changed, _ = make_episode("t/b.hdf5", seed=3)
+    with h5py.File(changed, "a") as f:
+        values = f[dataset][()]
+        values[index] = values[index] + (1 if values.dtype == np.uint8 else 1e-3)
+        f[dataset][...] = values
+    assert (fingerprint(changed) != fingerprint(original)) is counts

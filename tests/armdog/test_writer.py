@@ -49,11 +49,17 @@ def test_episode_encoder_keeps_every_frame(tmp_path: Path):
 def test_episode_encoder_reports_a_failed_encoder(tmp_path: Path):
     enc = EpisodeVideoEncoder(15, FAST_VIDEO.rgb_encoder(), DepthEncoderConfig(), None, queue_maxsize=2)
     enc.start_episode(["observation.images.head"], tmp_path)
-    with pytest.raises(RuntimeError):
+    with pytest.raises(
+        RuntimeError, match=r"^video encoding of observation\.images\.head_streaming\.mp4 failed: "
+    ) as info:
         for _ in range(50):  # odd sizes are rejected by yuv420p encoders
             enc.feed_frame("observation.images.head", np.zeros((31, 41, 3), dtype=np.uint8))
         enc.finish_episode()
+    # The codec's own error, raised in the encoder thread, is the cause and ends the message.
+    assert isinstance(info.value.__cause__, av.FFmpegError)
+    assert str(info.value).endswith(str(info.value.__cause__))
     enc.cancel_episode()
+    assert not list(tmp_path.iterdir())  # the episode's temporary video folder is gone
 
 
 def test_plain_table_embedding_restores_lerobot():
