@@ -21,8 +21,17 @@ def test_aloha_checkpoint_runs_in_lerobot_eval(tmp_path):
     )  # fmt: skip
     assert "loss_q" in log and "loss_disent" not in log
     assert "base/arm factorization and ego-motion token are off" in log
+    steps = 10
     lerobot_eval(
-        stage2, tmp_path / "eval", "--env.type=aloha", "--env.task=AlohaTransferCube-v0", "--env.episode_length=10"
-    )
-    overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
-    assert 0.0 <= overall["pc_success"] <= 100.0
+        stage2, tmp_path / "eval", "--env.type=aloha", "--env.task=AlohaTransferCube-v0",
+        f"--env.episode_length={steps}",
+    )  # fmt: skip
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    overall, metrics = info["overall"], info["per_task"][0]["metrics"]
+    assert overall["n_episodes"] == 1
+    # Ten steps at 50 Hz are 0.2 s: no arm can pick up the cube and hand it over (reward 4, the only success).
+    assert metrics["successes"] == [False] and overall["pc_success"] == 0.0
+    # The transfer-cube reward is a stage count: 0 untouched, 1 touched, 2 lifted, 3 and 4 the handover.
+    (max_reward,), (sum_reward,) = metrics["max_rewards"], metrics["sum_rewards"]
+    assert max_reward in (0.0, 1.0, 2.0, 3.0) and sum_reward == int(sum_reward) and sum_reward <= steps * max_reward
+    assert len(overall["video_paths"]) == 1 and (tmp_path / overall["video_paths"][0]).stat().st_size > 0

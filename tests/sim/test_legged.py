@@ -21,9 +21,10 @@ from lerobot_decowam.armdog.schema import read_episode
 from lerobot_decowam.armdog.writer import VideoOptions
 from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sample_layout
-from lerobot_decowam.sim.legged.progress import STAGES
+from lerobot_decowam.sim.legged.progress import STAGES, stages_reached
 
 from ..lerobot_cli import ENV, lerobot_eval, lerobot_train
+from .scripted_policy import scripted_eval
 
 SEED = 7
 EPISODES = 2
@@ -283,9 +284,13 @@ def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted
         "--env.episode_length=6", f"--env.observation_height={SIZE[0]}", f"--env.observation_width={SIZE[1]}",
         "--policy.save_predicted_video=true", episodes=2, batch_size=2,
     )  # fmt: skip
-    overall = json.loads((tmp_path / "eval" / "eval_info.json").read_text())["overall"]
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    overall, metrics = info["overall"], info["per_task"][0]["metrics"]
     assert overall["n_episodes"] == 2
-    assert 0.0 <= overall["pc_success"] <= 100.0
+    # Six policy steps are 0.4 s: far too short to carry and place the cube (the expert needs about 10 s).
+    assert overall["pc_success"] == 0.0 and metrics["successes"] == [False, False]
+    assert all(0.0 <= r < 1.0 for r in metrics["max_rewards"])  # a reward of 1 is success
+    assert len(stages_reached(info)) == 2  # every reward is a whole number of stages
     progress = [
         "-m", "lerobot_decowam.sim.legged.progress", "--eval", f"tiny={tmp_path / 'eval' / 'eval_info.json'}",
         "--output", str(tmp_path / "progress"),
@@ -299,3 +304,77 @@ def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted
     with av.open(str(tmp_path / predicted)) as container:
         frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(video=0)]
     assert len(frames) == 48 and frames[0].shape == (64, 128, 3)
+
+
+# The expert's commands, each held for one 15 Hz policy step (two control steps), as `lerobot-eval` steps the
+# env; the expert itself still sees every control step. Prints the policy-rate commands, whether the episode
+# succeeded, and the env's reward at every policy step up to its first success.
+HELD_EXPERT = """
+import json, sys
+import numpy as np
+from lerobot_decowam.sim.legged import interface
+from lerobot_decowam.sim.legged.expert import Expert
+from lerobot_decowam.sim.legged.progress import StageTracker
+from lerobot_decowam.sim.legged.rollout import record_rollout
+from lerobot_decowam.sim.legged.task import LeggedPickPlace
+
+class Conditions(StageTracker):
+    def reset(self):
+        super().reset()
+        self.history = []
+    def update(self, conditions):
+        self.history.append([bool(c) for c in conditions])
+        return super().update(conditions)
+
+def held(commands):
+    for command in commands:
+        yield command
+        if next(commands, None) is None:
+            return
+        yield command
+
+task = LeggedPickPlace("short", camera_size=None)
+conditions = Conditions()
+log, success = record_rollout(task, int(sys.argv[1]), held(Expert(task).commands()), progress=conditions)
+task.close()
+commands = np.zeros((len(log.samples["command"]["t"]), interface.DIM), np.float32)
+commands[:, interface.ARM] = log.array("command", "arm")
+commands[:, interface.GRIPPER] = log.array("command", "gripper")
+commands[:, interface.BASE] = log.array("command", "base_velocity")
+policy_rate = commands[::2]
+assert np.array_equal(commands[1::2], policy_rate[: len(commands[1::2])])
+progress, rewards = StageTracker(), []
+progress.update(conditions.history[0])
+for step in range((len(conditions.history) - 1) // 2):
+    progress.update(conditions.history[2 * step + 1])
+    progress.update(conditions.history[2 * step + 2])
+    rewards.append(progress.fraction)
+    if conditions.history[2 * step + 2][-1]:
+        break
+print(json.dumps({"commands": policy_rate.tolist(), "success": success, "rewards": rewards}))
+"""
+
+
+def test_lerobot_eval_reproduces_the_expert_and_a_held_action_reaches_no_stage(tmp_path):
+    """The env is deterministic per seed, so the expert's commands played by a policy succeed in `lerobot-eval`
+    at the step and with the rewards the expert saw; a policy holding its first state reaches no stage."""
+    seed = 11
+    expert = json.loads(python("-c", HELD_EXPERT, str(seed), cwd=tmp_path))
+    assert expert["success"] and expert["rewards"][-1] == 1.0
+    steps = len(expert["rewards"])
+    plan = tmp_path / "plan.json"
+    plan.write_text(json.dumps([expert["commands"], "hold"]))
+    info = scripted_eval(
+        tmp_path / "eval", "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0",
+        f"--env.episode_length={steps + 10}", "--env.observation_height=16", "--env.observation_width=16",
+        f"--seed={seed}", plan=plan, episodes=2,
+    )  # fmt: skip
+    metrics = info["per_task"][0]["metrics"]
+    # Episode 0 (seed 11) replays the expert: it ends at the expert's first success, not 10 steps later.
+    assert metrics["successes"] == [True, False]
+    assert metrics["max_rewards"][0] == 1.0
+    assert metrics["sum_rewards"][0] == pytest.approx(sum(expert["rewards"]))
+    # Episode 1 (seed 12) holds still for the whole episode.
+    assert metrics["max_rewards"][1] == 0.0 and metrics["sum_rewards"][1] == 0.0
+    assert stages_reached(info) == [len(STAGES), 0]
+    assert info["overall"]["pc_success"] == 50.0
