@@ -1,13 +1,14 @@
 """Record a short ALOHA dataset locally (no Hub download) for integration runs in `lerobot-eval`.
 
-The commands are the measured joint positions plus a slow sinusoidal sweep, so
-the arms move without a task expert; the keys match `--env.type=aloha`:
+By default the commands are the measured joint positions plus a slow sinusoidal
+sweep, so the arms move without a task expert; `policy="expert"` records the scripted
+demonstrations of `aloha_expert` instead. The keys match `--env.type=aloha`:
 `observation.images.top` (480x640), `observation.state` and `action` (14-D).
-Scripted expert demonstrations need the mocap end-effector tasks; this is not one.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,6 +23,11 @@ JOINT_NAMES = [
     for side in ("left", "right")
     for joint in ("waist", "shoulder", "elbow", "forearm_roll", "wrist_angle", "wrist_rotate", "gripper")
 ]
+FEATURES = {  # what `--env.type=aloha` produces
+    "observation.images.top": {"dtype": "video", "shape": (480, 640, 3), "names": ["height", "width", "channels"]},
+    "observation.state": {"dtype": "float32", "shape": (14,), "names": JOINT_NAMES},
+    "action": {"dtype": "float32", "shape": (14,), "names": JOINT_NAMES},
+}
 
 
 def record_aloha_dataset(
@@ -31,17 +37,22 @@ def record_aloha_dataset(
     steps: int = 20,
     seed: int = 0,
     repo_id: str = "local/aloha_sweep",
+    policy: str = "sweep",
 ) -> Path:
-    """Write `episodes` episodes of `steps` steps of ALOHA `task` to a LeRobotDataset at `root`."""
+    """Write `episodes` episodes of ALOHA `task` to a LeRobotDataset at `root`.
+
+    `policy="sweep"`: `steps` steps per episode of the sinusoidal sweep, seeds `seed + episode`.
+    `policy="expert"`: successful scripted demonstrations of `aloha_expert` (`record_expert_dataset`),
+    each `aloha_waypoints.EPISODE_STEPS` long whatever `steps` says, from seeds `seed`, `seed + 1`, ...
+    """
     import gym_aloha  # noqa: F401  (registers the environments)
     import gymnasium as gym
 
-    features = {
-        "observation.images.top": {"dtype": "video", "shape": (480, 640, 3), "names": ["height", "width", "channels"]},
-        "observation.state": {"dtype": "float32", "shape": (14,), "names": JOINT_NAMES},
-        "action": {"dtype": "float32", "shape": (14,), "names": JOINT_NAMES},
-    }
-    dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=features, root=root, robot_type="aloha")
+    if policy == "expert":
+        return record_expert_dataset(root, task, episodes, seed, repo_id).root
+    if policy != "sweep":
+        raise ValueError(f"unknown policy {policy!r}; expected 'sweep' or 'expert'")
+    dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=FEATURES, root=root, robot_type="aloha")
     env = gym.make(f"gym_aloha/{TASKS[task]}", obs_type="pixels_agent_pos")
     phases = [np.random.default_rng(seed + episode).uniform(0, 2 * np.pi, size=14) for episode in range(episodes)]
 
@@ -62,3 +73,71 @@ def record_aloha_dataset(
         },
         task=task,
     )
+
+
+@dataclass(frozen=True)
+class Recording:
+    root: Path
+    kept: int  # episodes written
+    attempted: int  # seeds tried
+
+
+def record_expert_dataset(
+    root: str | Path,
+    task: str = "transfer_cube",
+    episodes: int = 1,
+    seed: int = 0,
+    repo_id: str = "local/aloha_expert",
+    max_attempts: int | None = None,
+    frames: int | None = None,
+    progress: bool = False,
+) -> Recording:
+    """Write `episodes` successful expert episodes of `task` to a LeRobotDataset at `root`.
+
+    Seeds `seed`, `seed + 1`, ... are tried in order, at most `max_attempts` (default `2 * episodes`);
+    a seed is rendered and written only when its unrendered replay succeeded, and dropped if the
+    rendered replay (the same physics) somehow does not. Features as `--env.type=aloha`, fps 50,
+    task string `task`, `EPISODE_STEPS` frames per episode, or only the first `frames` of them
+    (quick checks: rendering costs about 0.1 s per frame; success is still judged on the whole replay).
+    """
+    from tqdm import tqdm
+
+    from .aloha_expert import CAMERA, MAX_REWARD, expert_episode, replay
+
+    if frames is not None and frames < 1:
+        raise ValueError(f"frames must be positive, got {frames}")
+    max_attempts = 2 * episodes if max_attempts is None else max_attempts
+    dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=FEATURES, root=root, robot_type="aloha")
+    kept = attempted = 0
+    bar = tqdm(total=episodes, desc=f"expert {task}", unit="episode", disable=not progress)
+    try:
+        while kept < episodes and attempted < max_attempts:
+            episode = expert_episode(task, seed + attempted)
+            attempted += 1
+            if not episode.success:
+                continue
+            best = 0.0
+            written = len(episode.actions) if frames is None else min(frames, len(episode.actions))
+            steps = replay(task, episode.seed, episode.actions, cameras=(CAMERA,), render_steps=written)
+            for t, ((observation, reward), action) in enumerate(zip(steps, episode.actions, strict=True)):
+                best = max(best, reward)
+                if t >= written:
+                    continue
+                frame = {
+                    "observation.images.top": observation["images"][CAMERA],
+                    "observation.state": observation["qpos"].astype(np.float32),
+                    "action": action.astype(np.float32),
+                    "task": task,
+                }
+                dataset.add_frame(frame)
+            if best == MAX_REWARD:
+                dataset.save_episode()
+                kept += 1
+                bar.update()
+            else:
+                dataset.clear_episode_buffer()
+            bar.set_postfix(attempted=attempted)
+    finally:
+        bar.close()
+        dataset.finalize()
+    return Recording(Path(dataset.root), kept, attempted)
