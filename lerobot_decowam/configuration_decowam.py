@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import logging
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
@@ -11,12 +13,33 @@ from lerobot.policies.fastwam.configuration_fastwam import WAN22_DIFFUSERS_MODEL
 from lerobot.utils.constants import OBS_STATE
 
 from .cameras import is_camera_key
+from .interface import INTERFACE_FIELDS, Interface, interface_from_dataset, interface_from_features
 from .presets import get_preset
 
 logger = logging.getLogger(__name__)
 
-ARMDOG_ARM_INDICES = [0, 1, 2, 3, 4, 5, 6]
-ARMDOG_BASE_INDICES = [7, 8, 9]
+
+class DecowamConfigError(Exception):
+    """A configuration mistake, stated in one sentence.
+
+    Not a `ValueError`: LeRobot's argument parser (draccus) replaces a `ValueError` or `TypeError`
+    raised while it builds a config with "Couldn't instantiate class DecowamConfig using the given
+    arguments", so `lerobot-train` and `lerobot-eval` would hide the sentence; the message of any
+    other exception reaches their command line.
+    """
+
+
+def _config_errors[Method: Callable[..., Any]](method: Method) -> Method:
+    """Re-raise the `ValueError`s of `method` (DECOWAM's checks and FastWAM's) as `DecowamConfigError`."""
+
+    @functools.wraps(method)
+    def checked(*args, **kwargs):
+        try:
+            return method(*args, **kwargs)
+        except ValueError as exc:
+            raise DecowamConfigError(str(exc)) from None
+
+    return checked  # type: ignore[return-value]
 
 
 @PreTrainedConfig.register_subclass("decowam")
@@ -49,15 +72,18 @@ class DecowamConfig(FastWAMConfig):
     # ("backbone"), or with the new dataset's ("dataset": a backbone from another embodiment).
     stage2_normalization: str = "backbone"
 
-    # ARMDOG interface.
-    action_dim: int = 14
-    proprio_dim: int | None = 14
+    # The embodiment's interface. Left `None`, each comes from the training dataset (`interface.py`):
+    # the widths of `action` and `observation.state`, and the channel roles from the action's names
+    # (base velocity `base_vx`, `base_vy`, `base_wz`; the other named channels are the arm's). Without
+    # a dataset they are ARMDOG's. `proprio_dim=0` leaves a dataset's state out.
+    action_dim: int | None = None
+    proprio_dim: int | None = None
     action_horizon: int = 48
     n_action_steps: int = 48
     num_video_frames: int = 49
     action_video_freq_ratio: int = 6
-    arm_indices: list[int] = field(default_factory=lambda: list(ARMDOG_ARM_INDICES))
-    base_indices: list[int] = field(default_factory=lambda: list(ARMDOG_BASE_INDICES))
+    arm_indices: list[int] | None = None
+    base_indices: list[int] | None = None
 
     # Filled from the preset when left unset.
     image_size: tuple[int, int] | None = None
@@ -95,7 +121,7 @@ class DecowamConfig(FastWAMConfig):
     future_hidden_dim: int = 512
     factor_dim: int = 16
     factor_hidden_dim: int = 320
-    factor_head_hidden_dim: int = 304
+    factor_head_hidden_dim: int = 300
 
     # Path gains: eta_q, eta_ba, beta, and the gradient-reversal scale.
     future_context_scale: float = 1.0
@@ -112,7 +138,15 @@ class DecowamConfig(FastWAMConfig):
     q_lambda_dist: float = 1.0
     q_lambda_geom: float = 1.0
 
+    @_config_errors
     def __post_init__(self) -> None:
+        # Until a dataset is declared, the interface fields left unset take provisional values.
+        self._from_dataset = {name for name in INTERFACE_FIELDS if getattr(self, name) is None}
+        provisional = interface_from_features(self.input_features, self.output_features)
+        for name in self._from_dataset:
+            setattr(self, name, getattr(provisional, name))
+        if self.proprio_dim == 0:
+            self.proprio_dim = None
         preset = get_preset(self.preset, self.action_dim)
         if self.image_size is None:
             self.image_size = preset.image_size
@@ -140,11 +174,15 @@ class DecowamConfig(FastWAMConfig):
             self.load_text_encoder = False
         super().__post_init__()
 
+    @_config_errors
     def set_dataset_feature_metadata(self, dataset_features: dict[str, Any]) -> None:
         """Declare the dataset's cameras (`observation.image` or `observation.images.*`) side by side.
 
-        Each camera is resized to `image_size[0] x image_size[1] / num_cameras` by the model.
+        Each camera is resized to `image_size[0] x image_size[1] / num_cameras` by the model. The
+        interface fields left unset take the dataset's values here (logged once).
         """
+        if self._from_dataset:
+            self._adopt_interface(interface_from_dataset(dataset_features))
         cameras = sorted(
             key
             for key, feature in dataset_features.items()
@@ -165,6 +203,18 @@ class DecowamConfig(FastWAMConfig):
         self.input_features = inputs
         self.validate_features()
 
+    def _adopt_interface(self, found: Interface) -> None:
+        for name in sorted(self._from_dataset):
+            setattr(self, name, getattr(found, name))
+        if "action_dim" in self._from_dataset:
+            # The preset sized the experts for the provisional width; the dataset's replaces it.
+            for dit in (self.video_dit_config, self.action_dit_config):
+                if "action_dim" in dit:
+                    dit["action_dim"] = self.action_dim
+        self._from_dataset = set()
+        logger.info("DECOWAM interface: %s.", found.describe(self))
+
+    @_config_errors
     def validate_features(self) -> None:
         super().validate_features()
         if self.stage not in (1, 2):

@@ -16,7 +16,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 from lerobot.policies.factory import make_policy
 
 from ..backbone.latent_cache import build_latent_cache
-from ..configuration_decowam import DecowamConfig
+from ..configuration_decowam import DecowamConfig, DecowamConfigError
 from .overrides import config_override
 
 
@@ -34,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
         config = DecowamConfig(**fields)
         policy = make_policy(config, ds_meta=LeRobotDatasetMetadata(args.repo_id, root=args.dataset_root))
         path = build_latent_cache(policy, args.dataset_root, args.repo_id, batch_size=args.batch_size)
-    except (ValueError, TypeError, FileNotFoundError) as exc:
+    except (ValueError, TypeError, DecowamConfigError, FileNotFoundError) as exc:
         print(f"decowam-cache-latents: {exc}", file=sys.stderr)
         return 2
     print(f"Wrote {path}; train with --policy.latent_cache={path}")

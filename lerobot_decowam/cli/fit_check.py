@@ -14,7 +14,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..configuration_decowam import DecowamConfig
+from ..configuration_decowam import DecowamConfig, DecowamConfigError
 from ..evaluation.fit_check import fit_episode
 from ..evaluation.plots import plot_learning_curves
 from .overrides import config_override
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
             frames=args.frames,
             eval_every=args.eval_every,
         )
-    except (ValueError, TypeError, FileNotFoundError) as exc:
+    except (ValueError, TypeError, DecowamConfigError, FileNotFoundError) as exc:
         print(f"decowam-fit-check: {exc}", file=sys.stderr)
         return 2
     args.output.mkdir(parents=True, exist_ok=True)

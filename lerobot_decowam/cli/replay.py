@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..configuration_decowam import DecowamConfigError
 from ..evaluation.protocol import compare
 from ..evaluation.replay import DEFAULT_SEED
 
@@ -72,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
             with_video=not args.no_video,
             device=args.device,
         )
-    except (ValueError, FileNotFoundError) as exc:
+    except (ValueError, DecowamConfigError, FileNotFoundError) as exc:
         print(f"decowam-replay: {exc}", file=sys.stderr)
         return 2
     print((args.output / "replay.md").read_text())

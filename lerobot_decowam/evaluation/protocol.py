@@ -19,6 +19,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 from lerobot.utils.import_utils import register_third_party_plugins
 
 from ..backbone.normalization import normalizer_statistics, statistics_differ, statistics_gap
+from ..configuration_decowam import DecowamConfigError
 from .plots import plot_action_chunks, plot_frames
 from .replay import (
     DEFAULT_SEED,
@@ -76,7 +77,8 @@ def checkpoint_config(name: str, checkpoint: str | Path) -> PreTrainedConfig:
     register_third_party_plugins()  # policy types of other installed plugins, as lerobot-eval does
     try:
         return PreTrainedConfig.from_pretrained(checkpoint)
-    except (OSError, ValueError, ParsingError) as exc:  # Hub errors (offline, not found, bad id): OSError, ValueError
+    # Hub errors (offline, not found, bad id) are OSError or ValueError; a bad DECOWAM field DecowamConfigError.
+    except (OSError, ValueError, ParsingError, DecowamConfigError) as exc:
         where = "a local folder or a Hub id" if not local.exists() else "a valid config.json"
         # draccus wraps the config's own one-sentence error; that sentence is the one worth showing.
         cause = exc.__cause__ if isinstance(exc, ParsingError) and exc.__cause__ is not None else exc

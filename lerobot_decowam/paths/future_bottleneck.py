@@ -27,19 +27,37 @@ def _pairwise_distances(x: torch.Tensor) -> torch.Tensor:
     return diff.pow(2).sum(dim=-1).clamp(min=1e-12).sqrt()
 
 
-def geometry_loss(z: torch.Tensor, actions: torch.Tensor, eps: float = 1e-6) -> torch.Tensor:
+def _chunk_distances(actions: torch.Tensor, action_is_pad: torch.Tensor | None) -> torch.Tensor:
+    """`[B, B]` distances between action chunks `[B, K, A]` over the steps recorded in both.
+
+    A pair sharing fewer recorded steps is scaled to the full chunk (K / shared steps under
+    the root), so padding neither shrinks nor enters its distance.
+    """
+    squared = (actions.unsqueeze(1) - actions.unsqueeze(0)).float().pow(2).sum(dim=-1)  # [B, B, K]
+    if action_is_pad is None:
+        return squared.sum(dim=-1).clamp(min=1e-12).sqrt()
+    valid = (~action_is_pad).float()
+    shared = valid.unsqueeze(1) * valid.unsqueeze(0)
+    scale = actions.shape[1] / shared.sum(dim=-1).clamp(min=1.0)
+    return ((squared * shared).sum(dim=-1) * scale).clamp(min=1e-12).sqrt()
+
+
+def geometry_loss(
+    z: torch.Tensor, actions: torch.Tensor, action_is_pad: torch.Tensor | None = None, eps: float = 1e-6
+) -> torch.Tensor:
     """Pairwise-distance SmoothL1 between latent and action geometry (paper Eq. quotient_geom).
 
-    `d_z^ij = |z_i - z_j| / tau_z`, `d_a^ij = |a_i - a_j| / tau_a`, each scale the
-    batch median of its off-diagonal distances (held constant), and the loss is
-    the mean SmoothL1 over the `B(B-1)` ordered pairs. Zero for `B < 2`.
+    `d_z^ij = |z_i - z_j| / tau_z`, `d_a^ij = |a_i - a_j| / tau_a` (over the steps both chunks
+    recorded, `action_is_pad` `[B, K]`), each scale the batch median of its off-diagonal
+    distances (held constant), and the loss is the mean SmoothL1 over the `B(B-1)` ordered
+    pairs. Zero for `B < 2`.
     """
     batch = z.shape[0]
     if batch < 2:
         return z.sum() * 0.0
     off_diagonal = ~torch.eye(batch, dtype=torch.bool, device=z.device)
     d_z = _pairwise_distances(z.float())[off_diagonal]
-    d_a = _pairwise_distances(actions.float().flatten(1))[off_diagonal]
+    d_a = _chunk_distances(actions, action_is_pad)[off_diagonal]
     tau_z = d_z.detach().median().clamp(min=eps)
     tau_a = d_a.detach().median().clamp(min=eps)
     return nn.functional.smooth_l1_loss(d_z / tau_z, d_a / tau_a)
@@ -105,7 +123,7 @@ class FutureBottleneck(nn.Module):
         rec_student = chunk_mse(self.student_head(z_student).view(batch, *self.action_shape), actions, action_is_pad)
         rec_teacher = chunk_mse(self.teacher_head(z_teacher).view(batch, *self.action_shape), actions, action_is_pad)
         distill = (z_student - z_teacher.detach()).pow(2).mean()
-        geom = geometry_loss(z_teacher, actions)
+        geom = geometry_loss(z_teacher, actions, action_is_pad)
         loss = self.lambda_act * (rec_student + rec_teacher) + self.lambda_dist * distill + self.lambda_geom * geom
         metrics = {
             "q_rec_student": rec_student.item(),

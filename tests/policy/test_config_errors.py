@@ -7,20 +7,21 @@ import logging
 import pytest
 import torch
 
+from lerobot_decowam.configuration_decowam import DecowamConfigError
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 from .conftest import live_batch, tiny_config
 
 
 def test_stage2_without_backbone_is_refused():
-    with pytest.raises(ValueError, match="`stage=2` needs `backbone_path`"):
+    with pytest.raises(DecowamConfigError, match="`stage=2` needs `backbone_path`"):
         tiny_config(stage=2)
 
 
 def test_unknown_preset_and_stage():
-    with pytest.raises(ValueError, match="`preset` must be one of"):
+    with pytest.raises(DecowamConfigError, match="`preset` must be one of"):
         tiny_config(preset="huge")
-    with pytest.raises(ValueError, match="`stage` must be 1 or 2"):
+    with pytest.raises(DecowamConfigError, match="`stage` must be 1 or 2"):
         tiny_config(stage=3)
 
 
@@ -33,9 +34,11 @@ def test_base_indices_out_of_range_for_a_2d_embodiment():
     }
     output = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(2,))}
     kwargs = dict(action_dim=2, proprio_dim=2, input_features=features, output_features=output)
-    with pytest.raises(ValueError, match=r"`base_indices` \[7, 8, 9\] has indices .* sets `base_indices=\[\]`"):
-        tiny_config(arm_indices=[0, 1], **kwargs)
-    config = tiny_config(arm_indices=[0, 1], base_indices=[], stage=2, backbone_embedded=True, **kwargs)
+    with pytest.raises(DecowamConfigError, match=r"`base_indices` \[7, 8, 9\] has indices .* sets `base_indices=\[\]`"):
+        tiny_config(arm_indices=[0, 1], base_indices=[7, 8, 9], **kwargs)
+    # Left unset, the roles follow the 2-D action: both channels are the arm's, and there is no base.
+    config = tiny_config(stage=2, backbone_embedded=True, **kwargs)
+    assert (config.arm_indices, config.base_indices) == ([0, 1], [])
     assert config.active_paths() == {
         "adapters": True,
         "future_bottleneck": True,
@@ -45,7 +48,7 @@ def test_base_indices_out_of_range_for_a_2d_embodiment():
 
 
 def test_overlapping_channel_roles_are_refused():
-    with pytest.raises(ValueError, match="share channels \\[7\\]"):
+    with pytest.raises(DecowamConfigError, match="share channels \\[7\\]"):
         tiny_config(arm_indices=[0, 1, 7])
 
 

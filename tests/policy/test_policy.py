@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import json
 import shutil
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -31,14 +34,48 @@ def test_registered_name_resolves_policy_and_processors():
     assert pre is not None and post is not None
 
 
-def test_plugin_discovery_imports_the_distribution_module():
+# Run in a fresh interpreter from an empty folder: only the installed distribution can register the plugin.
+DISCOVERY = """
+import json, sys
+from lerobot.configs import PreTrainedConfig
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.import_utils import register_third_party_plugins
+
+def ours():
+    return sorted(m for m in sys.modules if m.split(".")[0] in ("lerobot_decowam", "lerobot_policy_decowam"))
+
+before = {"modules": ours(), "policy": "decowam" in PreTrainedConfig.get_known_choices()}
+register_third_party_plugins()
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+config = PreTrainedConfig.get_choice_class("decowam")(preset="tiny", device="cpu")
+policy = get_policy_class("decowam")
+pre, post = make_pre_post_processors(config, dataset_stats=None)
+print(json.dumps({
+    "before": before,
+    "imported": "lerobot_policy_decowam" in sys.modules,
+    "policy": "decowam" in PreTrainedConfig.get_known_choices(),
+    "env": "armdog_sim" in EnvConfig.get_known_choices(),
+    "classes": [type(config).__module__, policy.__module__ + "." + policy.__name__],
+    "processors": pre is not None and post is not None,
+}))
+"""
+
+
+def test_plugin_discovery_registers_decowam_in_a_fresh_interpreter(tmp_path):
     from importlib.metadata import distribution
 
-    from lerobot.utils.import_utils import register_third_party_plugins
-
     assert distribution("lerobot_policy_decowam").metadata["Name"] == "lerobot_policy_decowam"
-    register_third_party_plugins()
-    assert "decowam" in PreTrainedConfig.get_known_choices()
+    out = subprocess.run([sys.executable, "-c", DISCOVERY], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    result = json.loads(out.stdout.strip().splitlines()[-1])
+    # Importing LeRobot alone knows nothing of DECOWAM; discovery alone brings it in.
+    assert result["before"] == {"modules": [], "policy": False}
+    assert result["imported"] and result["policy"] and result["env"] and result["processors"]
+    assert result["classes"] == [
+        "lerobot_decowam.configuration_decowam",
+        "lerobot_decowam.modeling_decowam.DecowamPolicy",
+    ]
 
 
 def test_config_round_trip(tmp_path):
@@ -151,6 +188,24 @@ def test_actions_are_causal_in_current_frame_state_and_task(stage1_dir):
     current = copy.deepcopy(batch)
     current["observation.state"][:, 0, 7:10] += 1.0
     assert not torch.allclose(reference, policy.predict_action_chunk(current))
+
+    # Each causal input, changed for one sample, moves that sample's chunk and no other's.
+    def frame(b: dict, i: int) -> None:
+        b["observation.images.image"][i, 0] = torch.rand_like(b["observation.images.image"][i, 0])
+
+    def task(b: dict, i: int) -> None:
+        b["task"][i] = "walk to the door"
+
+    def state(b: dict, i: int) -> None:
+        b["observation.state"][i, 0, :7] += 1.0
+
+    for i, change in enumerate((frame, task, state)):
+        one = copy.deepcopy(batch)
+        change(one, i)
+        chunk = policy.predict_action_chunk(one)
+        others = [j for j in range(BATCH) if j != i]
+        torch.testing.assert_close(chunk[others], reference[others], atol=1e-6, rtol=0, msg=change.__name__)
+        assert (chunk[i] - reference[i]).abs().max() > 1e-3, change.__name__
 
 
 def test_untrained_stage2_computes_the_stage1_function(stage1_dir):

@@ -130,7 +130,7 @@ def test_samples_whose_chunk_is_mostly_padding_are_left_out(toy_dataset):
 
 
 def test_future_frames_past_the_episode_end_are_not_scored():
-    config = DecowamConfig(preset="tiny", proprio_dim=None, base_indices=[])
+    config = DecowamConfig(preset="tiny", action_dim=14, proprio_dim=0, arm_indices=list(range(14)), base_indices=[])
     config.set_dataset_feature_metadata(
         {"observation.images.head": {"dtype": "video"}, "observation.images.wrist": {"dtype": "video"}}
     )

@@ -10,7 +10,7 @@ import torch
 from lerobot.policies.factory import make_pre_post_processors
 
 from lerobot_decowam.backbone.normalization import statistics_gap
-from lerobot_decowam.configuration_decowam import DecowamConfig
+from lerobot_decowam.configuration_decowam import DecowamConfig, DecowamConfigError
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 from .conftest import live_batch, tiny_config
@@ -95,7 +95,7 @@ def test_backbone_interface_mismatch_is_one_sentence(stage1_dir, override, messa
 
 def test_config_refuses_a_video_expert_that_is_not_first_frame_causal():
     video = DecowamConfig(preset="tiny").video_dit_config
-    with pytest.raises(ValueError, match="first_frame_causal.*must not attend to future frames"):
+    with pytest.raises(DecowamConfigError, match="first_frame_causal.*must not attend to future frames"):
         tiny_config(video_dit_config={**video, "video_attention_mask_mode": "bidirectional"})
 
 

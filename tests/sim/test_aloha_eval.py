@@ -8,15 +8,15 @@ from lerobot_decowam.sim.aloha import record_aloha_dataset
 
 from ..lerobot_cli import lerobot_eval, lerobot_train
 
-ALOHA_ROLES = ["--policy.arm_indices=[0,1,2,3,4,5,6,7,8,9,10,11,12,13]", "--policy.base_indices=[]"]
-
 
 def test_aloha_checkpoint_runs_in_lerobot_eval(tmp_path):
     dataset = record_aloha_dataset(tmp_path / "aloha", episodes=1, steps=20)
-    stage1, log = lerobot_train(dataset, "local/aloha_sweep", tmp_path / "stage1", *ALOHA_ROLES)
+    # No channel-role flags: ALOHA's joint names hold no base velocity, so all 14 channels are the arms'.
+    stage1, log = lerobot_train(dataset, "local/aloha_sweep", tmp_path / "stage1")
     assert "loss_action" in log
+    assert f"14-D action, 14-D state; arm channels {list(range(14))}, base channels none" in log
     stage2, log = lerobot_train(
-        dataset, "local/aloha_sweep", tmp_path / "stage2", *ALOHA_ROLES, "--policy.stage=2",
+        dataset, "local/aloha_sweep", tmp_path / "stage2", "--policy.stage=2",
         f"--policy.backbone_path={stage1}", "--policy.n_action_steps=8",
     )  # fmt: skip
     assert "loss_q" in log and "loss_disent" not in log

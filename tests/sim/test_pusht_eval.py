@@ -15,19 +15,14 @@ from lerobot_decowam.sim.pusht import record_pusht_dataset
 from ..lerobot_cli import lerobot_eval, lerobot_train
 from .scripted_policy import scripted_eval
 
-PUSHT_ROLES = [
-    "--policy.action_dim=2",
-    "--policy.proprio_dim=2",
-    "--policy.arm_indices=[0,1]",
-    "--policy.base_indices=[]",
-]
-
 
 def test_pusht_checkpoint_runs_in_lerobot_eval(tmp_path):
     dataset = record_pusht_dataset(tmp_path / "pusht", episodes=2, steps=60)
-    checkpoint, _ = lerobot_train(
-        dataset, "local/pusht_scripted", tmp_path / "train", *PUSHT_ROLES, "--policy.n_action_steps=8"
-    )
+    # No dimension flags: the widths and channel roles come from the dataset.
+    checkpoint, log = lerobot_train(dataset, "local/pusht_scripted", tmp_path / "train", "--policy.n_action_steps=8")
+    assert "DECOWAM interface: 2-D action, 2-D state; arm channels [0, 1], base channels none" in log
+    config = json.loads((checkpoint / "config.json").read_text())
+    assert (config["action_dim"], config["proprio_dim"], config["base_indices"]) == (2, 2, [])
     preprocessor = json.loads((checkpoint / "policy_preprocessor.json").read_text())
     normalizer = next(s for s in preprocessor["steps"] if "normalizer" in s["registry_name"])
     assert normalizer["config"]["norm_map"]["VISUAL"] == "IDENTITY"
