@@ -54,13 +54,20 @@ MODELS = {
     },
     "act": {
         "family": "act",
+        # ACT's 1e-5 assumes ImageNet weights and 100k steps; its from-scratch ResNet needs 1e-4 here.
+        # Steps: about the training time of Stage 1 plus Stage 2 (34 min at 1.0 s per step here).
         "args": ["--policy.type=act", "--policy.pretrained_backbone_weights=null", "--policy.n_action_steps=8",
-                 "--policy.chunk_size=48", "--batch_size=8", "--steps=3000"],
+                 "--policy.chunk_size=48", "--policy.optimizer_lr=1e-4", "--policy.optimizer_lr_backbone=1e-4",
+                 "--batch_size=8", "--steps=2000"],
     },
     "diffusion": {
         "family": "diffusion",
-        "args": ["--policy.type=diffusion", "--policy.pretrained_backbone_weights=null", "--batch_size=8",
-                 "--steps=3000"],
+        # A CPU-sized U-Net (41M parameters in all instead of 263M) sampled with 10 DDIM steps,
+        # replanning every 8 actions like the others; 2600 steps at 0.78 s are the same budget.
+        "args": ["--policy.type=diffusion", "--policy.pretrained_backbone_weights=null", "--policy.horizon=16",
+                 "--policy.n_action_steps=8", "--policy.down_dims=[128,256,512]",
+                 "--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10", "--batch_size=8",
+                 "--steps=2600"],
     },
 }  # fmt: skip
 
@@ -166,7 +173,7 @@ def logged_losses(work: Path, name: str) -> dict[str, list[tuple[int, float]]]:
     losses: dict[str, list[tuple[int, float]]] = {}
     for step, fields in logged_intervals(work, name):
         for key, value in fields.items():
-            if key.startswith(("loss", "q_", "ba_")):
+            if key.startswith(("loss", "q_", "ba_")) or key.endswith("_loss"):  # DECOWAM's terms, ACT's
                 losses.setdefault(key, []).append((step, value))
     return losses
 
@@ -175,63 +182,98 @@ def step_seconds(work: Path, name: str) -> float:
     """Training time from LeRobot's own step timers: the steps times the median `updt_s + data_s`.
 
     Unlike the wall time it leaves out start-up, checkpoint saving, and intervals slowed by other
-    work on the machine; a resumed run adds the time of the run it continues.
+    work on the machine; a resumed run adds the time of the run it continues and a Stage-2 run
+    that of its backbone, so every model's figure is its whole training budget.
     """
     intervals = logged_intervals(work, name)
     median = statistics.median(f["updt_s"] + f["data_s"] for _, f in intervals)
-    resumed = MODELS[name].get("resume_from")
-    return LOG_FREQ * len(intervals) * median + (step_seconds(work, resumed) if resumed else 0.0)
+    before = MODELS[name].get("resume_from") or MODELS[name].get("backbone")
+    return LOG_FREQ * len(intervals) * median + (step_seconds(work, before) if before else 0.0)
 
 
-def replay_curve(work: Path, data: Path, name: str) -> tuple[list[int], list[float], float]:
-    """(total training steps, held-out replay A-MSE, mean-action A-MSE) of every saved checkpoint of `name`.
+EXECUTED = 8  # the actions every model executes of a chunk before it replans (`n_action_steps`)
+REPLAY_SAMPLES = 32
 
-    A Stage-2 model counts its backbone's steps too, so every model shares one step axis.
+
+def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
+    """Held-out replay A-MSE of every saved checkpoint of `name`, against total training steps.
+
+    `a_mse` scores the whole predicted chunk (48 actions for DECOWAM and ACT, 8 for Diffusion
+    Policy, which returns only those it executes), `a_mse_executed` the first `EXECUTED` actions,
+    which every model predicts and executes; both with the mean-action baseline of the same
+    steps. A Stage-2 model counts its backbone's steps too, so every model shares one step axis.
     """
+    import torch
     from lerobot.configs.policies import PreTrainedConfig
 
     from lerobot_decowam.evaluation.protocol import split_episodes
-    from lerobot_decowam.evaluation.replay import load_replay_dataset, replay, replay_samples
+    from lerobot_decowam.evaluation.replay import (
+        DEFAULT_SEED,
+        factor_channels,
+        load_policy,
+        load_replay_dataset,
+        predict_samples,
+        replay_samples,
+        score,
+    )
 
     saved = sorted(p for p in (work / name / "checkpoints").glob("[0-9]*") if p.is_dir())
     config = PreTrainedConfig.from_pretrained(saved[-1] / "pretrained_model")
     dataset = load_replay_dataset(data, REPO_ID, config)
     episodes, _ = split_episodes(data, "val")
-    indices = replay_samples(dataset, episodes, 32, horizon=config.action_horizon)
+    # The same samples for every model: those whose 48-action chunk is mostly recorded.
+    indices = replay_samples(dataset, episodes, REPLAY_SAMPLES, horizon=48)
     offset = STAGE1_STEPS if "backbone" in MODELS[name] else 0
-    steps, a_mse, mean_action = [], [], 0.0
+    curve: dict[str, list] = {key: [] for key in ("steps", "a_mse", "a_mse_mean_action", "a_mse_executed",
+                                                  "a_mse_executed_mean_action")}  # fmt: skip
     for folder in saved:
-        result, _ = replay(folder / "pretrained_model", dataset, indices, with_video=False, device="cpu")
-        steps.append(offset + int(folder.name))
-        a_mse.append(result.a_mse)
-        mean_action = result.a_mse_mean_action
-    return steps, a_mse, mean_action
+        policy, preprocessor, postprocessor = load_policy(folder / "pretrained_model", device="cpu")
+        torch.manual_seed(DEFAULT_SEED)
+        replayed = predict_samples(policy, preprocessor, dataset, indices, 4, False, postprocessor, dataset.meta.stats)
+        whole, _ = score(replayed, factor_channels(policy.config))
+        executed, _ = score(replayed, {}, horizon=EXECUTED)
+        curve["steps"].append(offset + int(folder.name))
+        curve["a_mse"].append(whole.a_mse)
+        curve["a_mse_mean_action"].append(whole.a_mse_mean_action)
+        curve["a_mse_executed"].append(executed.a_mse)
+        curve["a_mse_executed_mean_action"].append(executed.a_mse_mean_action)
+    return curve
 
 
 def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
-    """`name`'s replay curve and logged losses as a plot, continuing the run it starts from (`curves`)."""
-    from lerobot_decowam.evaluation.plots import plot_learning_curves
-
-    steps, a_mse, mean_action = replay_curve(work, data, name)
+    """`name`'s replay curve and logged losses, continuing the run it starts from (`curves`)."""
+    curve = replay_curve(work, data, name)
     losses = logged_losses(work, name)
     start = MODELS[name].get("backbone") or MODELS[name].get("resume_from")
     if start is not None:
-        # Its first point is where it starts: the backbone (Stage 2's paths start as the identity) or
-        # the resumed run; a resumed run's log holds only its own steps.
+        # Its first points are where it starts: the backbone (Stage 2's paths start as the identity)
+        # or the resumed run; a resumed run's log holds only its own steps.
         before = curves[start]
         cut = sum(1 for step in before["steps"] if step <= STAGE1_STEPS) if "backbone" in MODELS[name] else 0
-        steps, a_mse = before["steps"][:cut] + steps, before["a_mse"][:cut] + a_mse
+        curve = {key: before[key][:cut] + values for key, values in curve.items()}
         if "resume_from" in MODELS[name]:
             losses = {key: before["losses"].get(key, []) + pairs for key, pairs in losses.items()}
+    return {**curve, "losses": losses}
+
+
+def plot_curves(work: Path, name: str, curve: dict) -> None:
+    """`<name>_curves.png`: held-out replay against steps above, each logged loss term below."""
+    from lerobot_decowam.evaluation.plots import plot_learning_curves
+
+    losses = curve["losses"]
     plot_learning_curves(
-        steps,
-        {"held-out A-MSE": a_mse, "mean action": [mean_action] * len(steps)},
+        curve["steps"],
+        {
+            "held-out A-MSE, 48 actions": curve["a_mse"],
+            "mean action, 48 actions": curve["a_mse_mean_action"],
+            f"held-out A-MSE, first {EXECUTED} actions": curve["a_mse_executed"],
+            f"mean action, first {EXECUTED} actions": curve["a_mse_executed_mean_action"],
+        },
         {key: [value for _, value in pairs] for key, pairs in losses.items()},
         work / f"{name}_curves.png",
         smooth=1,
         loss_steps={key: [step for step, _ in pairs] for key, pairs in losses.items()},
     )
-    return {"steps": steps, "a_mse": a_mse, "a_mse_mean_action": mean_action, "losses": losses}
 
 
 FIGURES = REPO / "benchmarks" / "figures"
@@ -255,22 +297,43 @@ def example_videos(work: Path, name: str) -> dict[str, Path]:
     return picked
 
 
-def update_benchmarks_md(work: Path, names: list[str], seconds: dict[str, float]) -> None:
-    """Replace the closed-loop section of BENCHMARKS.md with this run's tables, plots and videos."""
-    FIGURES.mkdir(exist_ok=True)
-    lines = [BEGIN, "", (work / "stage_progress.md").read_text().strip(), ""]
-    lines += ["| model | training time (min) | wall time (min) | videos |", "|---|---:|---:|---|"]
+def results_table(work: Path, names: list[str], curves: dict) -> list[str]:
+    """One markdown table: every model's budget, held-out replay and closed-loop stages, and its videos."""
+    from lerobot_decowam.sim.legged.progress import STAGES
+
+    rates = json.loads((work / "stage_progress.json").read_text())
+    first = curves[names[0]]
+    lines = [
+        f"| model | steps | training time (min) | held-out A-MSE | A-MSE, first {EXECUTED} actions | "
+        + " | ".join(f"{stage} (%)" for stage in STAGES) + " | videos |",
+        "|---|---:|---:|---:|---:|" + "---:|" * len(STAGES) + "---|",
+        f"| always the mean action | | | {first['a_mse_mean_action'][-1]:.3f} | "
+        f"{first['a_mse_executed_mean_action'][-1]:.3f} |" + " |" * len(STAGES) + " |",
+    ]  # fmt: skip
     for name in names:
+        curve, row = curves[name], rates["rates"][name]
         videos = example_videos(work, name)
         links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.items()))
-        lines.append(f"| {name} | {step_seconds(work, name) / 60:.0f} | {seconds[name] / 60:.0f} | {links} |")
+        whole = f"{curve['a_mse'][-1]:.3f}" + ("" if curve["a_mse_mean_action"][-1] == first["a_mse_mean_action"][-1]
+                                               else f" ({curve['a_mse_mean_action'][-1]:.3f})")  # fmt: skip
+        lines.append(
+            f"| {name} | {curve['steps'][-1]} | {step_seconds(work, name) / 60:.0f} | {whole} | "
+            f"{curve['a_mse_executed'][-1]:.3f} | " + " | ".join(f"{row[s]:.0f}" for s in STAGES) + f" | {links} |"
+        )
+    return lines
+
+
+def update_benchmarks_md(work: Path, names: list[str], curves: dict) -> None:
+    """Replace the closed-loop section of BENCHMARKS.md with the tables, plots and videos of `names`."""
+    FIGURES.mkdir(exist_ok=True)
+    lines = [BEGIN, "", *results_table(work, names, curves), ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / "stage_progress.png")
-    lines += ["", "![stage progress](figures/stage_progress.png)", ""]
+    lines += ["![stage progress](figures/stage_progress.png)", ""]
     for name in names:
-        curves = work / f"{name}_curves.png"
-        if curves.is_file():
-            shutil.copyfile(curves, FIGURES / curves.name)
-            lines.append(f"![{name} learning curves](figures/{curves.name})")
+        curve = work / f"{name}_curves.png"
+        if curve.is_file():
+            shutil.copyfile(curve, FIGURES / curve.name)
+            lines.append(f"![{name} learning curves](figures/{curve.name})")
     lines += ["", END]
     text = (REPO / "BENCHMARKS.md").read_text()
     if BEGIN in text:
@@ -294,17 +357,25 @@ def main() -> None:
     args.work.mkdir(parents=True, exist_ok=True)
     data = record(args.work)
     seconds = {name: train(args.work, data, name) for name in names}
-    curves: dict[str, dict] = {}
-    for name in names:  # MODELS lists every run after the one it starts from
-        if MODELS[name]["family"] == "decowam":
+    for name in names:
+        evaluate(args.work, name, args.episodes)
+    # The tables cover every model this work folder has finished, so one family can be rerun alone.
+    done = [name for name in MODELS if (args.work / f"{name}_eval" / "eval_info.json").is_file()]
+    saved = args.work / "learning_curves.json"
+    curves: dict[str, dict] = json.loads(saved.read_text()) if saved.is_file() else {}
+    for name in done:  # MODELS lists every run after the one it starts from
+        if name in names or "a_mse_executed" not in curves.get(name, {}):
             curves[name] = learning_curves(args.work, data, name, curves)
-    (args.work / "learning_curves.json").write_text(json.dumps(curves, indent=1))
-    evals = {name: evaluate(args.work, name, args.episodes) for name in names}
+    saved.write_text(json.dumps(curves, indent=1))
+    for name in done:
+        plot_curves(args.work, name, curves[name])
     progress = [sys.executable, "-m", "lerobot_decowam.sim.legged.progress", "--output", str(args.work)]
-    run([*progress, *(f"--eval={name}={path}" for name, path in evals.items())], args.work / "progress.log")
-    (args.work / "train_seconds.json").write_text(json.dumps(seconds, indent=1))
-    update_benchmarks_md(args.work, names, seconds)
-    print((args.work / "stage_progress.md").read_text())
+    evals = [f"--eval={name}={args.work / f'{name}_eval' / 'eval_info.json'}" for name in done]
+    run([*progress, *evals], args.work / "progress.log")
+    timing = args.work / "train_seconds.json"
+    timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))
+    update_benchmarks_md(args.work, done, curves)
+    print("\n".join(results_table(args.work, done, curves)))
 
 
 if __name__ == "__main__":
