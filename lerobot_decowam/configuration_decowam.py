@@ -47,17 +47,18 @@ def _config_errors[Method: Callable[..., Any]](method: Method) -> Method:
 class DecowamConfig(FastWAMConfig):
     """DECOWAM: a FastWAM backbone plus four Stage-2 paths (see the paper's Method section).
 
-    Defaults are the paper's ARMDOG interface: 14-D state/action with the arm and
-    gripper in `arm_indices` [0:7], base velocity (vx, vy, wz) in `base_indices`
-    [7:10] and padding in [10:14]; K=48 actions at 15 Hz with 8 future frames plus
+    The interface (widths, arm and base channels) comes from the training dataset
+    (`interface.py`); ARMDOG data gives the paper's: 14-D state/action with the arm
+    and gripper in `arm_indices` [0:7], base velocity (vx, vy, wz) in `base_indices`
+    [7:10] and padding in [10:14]. K=48 actions at 15 Hz with 8 future frames plus
     the current one (49 dataset frames subsampled every 6th); 320x384 images.
 
-    Fields left `None` are filled from `preset` (`paper`, `tiny`, `small`); see
+    Other fields left `None` are filled from `preset` (`paper`, `tiny`, `small`); see
     `presets.py`. Stage 1 trains the whole backbone with the paths off. Stage 2
     loads the Stage-1 checkpoint named by `backbone_path`, freezes all of it and
-    trains only the enabled paths. Embodiments without a mobile base set
-    `base_indices=[]`, which turns off the base/arm factorization and the
-    ego-motion token.
+    trains only the enabled paths. An embodiment without base channels (none named
+    `base_vx`, `base_vy`, `base_wz`) gets `base_indices=[]`, which turns off the
+    base/arm factorization and the ego-motion token.
     """
 
     preset: str = "paper"
