@@ -38,10 +38,13 @@ demo: install
 	HF_HUB_OFFLINE=1 $(PY) examples/demo.py
 
 # The closed-loop benchmark (hours; not part of CI): record, train, evaluate, rewrite BENCHMARKS.md.
-# `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU).
+# `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU);
+# `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout.
 MODEL ?= decowam,act,diffusion
+TASK ?= PickPlaceShort-v0
+DEMOS ?= 80
 bench: install
-	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --models $(MODEL)
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL)
 
 benchmarks: install
 	$(PY) benchmarks/bench_inference.py

@@ -1,8 +1,9 @@
 """The closed-loop benchmark on the simulated legged manipulator (`make bench`; hours on a 2-core CPU).
 
-    python benchmarks/closed_loop.py [--models decowam,act,diffusion] [--work outputs/bench] [--episodes 50]
+    python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
+        [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
 
-1. records expert demonstrations of `PickPlaceShort-v0` (training seeds 100-179, held-out
+1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
 2. trains every model with `lerobot-train` (`MODELS`: DECOWAM Stage 1 for N steps, Stage 1 resumed
    to N+M steps as the control for the extra training, Stage 2 from the N-step checkpoint for M
@@ -10,7 +11,7 @@
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, and replays the DECOWAM checkpoints on the held-out split;
 4. writes `closed_loop.md` / `.json` (success and cumulative stage progress per model, training
-   wall time) and `stage_progress.png` into `--work`.
+   wall time) and `stage_progress.png` into `--work`, and the task's section of BENCHMARKS.md.
 
 A step whose output already exists is skipped, so an interrupted run continues where it stopped,
 and `--models decowam` runs one family alone (about two hours).
@@ -31,7 +32,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 REPO_ID = "local/armdog_sim_bench"
-TRAIN_SEEDS = (100, 80)  # first seed, count
+TRAIN_SEED = 100
 VAL_SEEDS = (200, 4)
 EVAL_SEED = 1000
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
@@ -81,17 +82,17 @@ def run(command: list[str], log: Path) -> None:
         sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")
 
 
-def record(work: Path) -> Path:
+def record(work: Path, variant: str, demos: int) -> Path:
     data = work / "data"
     if (data / "meta" / "info.json").is_file():
         return data
     raw = work / "raw"
-    python = [sys.executable, "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(raw), "--variant", "short"]
-    run([*python, "--episodes", str(TRAIN_SEEDS[1]), "--seed", str(TRAIN_SEEDS[0])], work / "record_train.log")
+    python = [sys.executable, "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(raw), "--variant", variant]
+    run([*python, "--episodes", str(demos), "--seed", str(TRAIN_SEED)], work / "record_train.log")
     run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val"],
         work / "record_val.log")  # fmt: skip
     splits = work / "splits.yaml"
-    splits.write_text('train: ["sim_pick_place_short"]\nval: ["sim_val"]\n')
+    splits.write_text(f'train: ["sim_pick_place_{variant}"]\nval: ["sim_val"]\n')
     run([sys.executable, "converters/armdog_to_lerobot.py", "--raw-root", str(raw), "--output-root", str(data),
          "--repo-id", REPO_ID, "--splits", str(splits), "--vcodec", "h264", "--preset", "ultrafast"],
         work / "convert.log")  # fmt: skip
@@ -133,13 +134,13 @@ def train(work: Path, data: Path, name: str) -> float:
     return elapsed
 
 
-def evaluate(work: Path, name: str, episodes: int) -> Path:
+def evaluate(work: Path, name: str, episodes: int, task: str) -> Path:
     out = work / f"{name}_eval"
     info = out / "eval_info.json"
     if info.is_file():
         return info
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
-         "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0", f"--eval.n_episodes={episodes}",
+         "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
          "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
         work / f"{name}_eval.log")  # fmt: skip
     return info
@@ -277,10 +278,14 @@ def plot_curves(work: Path, name: str, curve: dict) -> None:
 
 
 FIGURES = REPO / "benchmarks" / "figures"
-BEGIN, END = "<!-- closed-loop:begin -->", "<!-- closed-loop:end -->"
 
 
-def example_videos(work: Path, name: str) -> dict[str, Path]:
+def markers(task: str) -> tuple[str, str]:
+    """The comments around `task`'s section of BENCHMARKS.md."""
+    return f"<!-- closed-loop:{task}:begin -->", f"<!-- closed-loop:{task}:end -->"
+
+
+def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
     """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`."""
     info = json.loads((work / f"{name}_eval" / "eval_info.json").read_text())
     picked = {}
@@ -291,13 +296,13 @@ def example_videos(work: Path, name: str) -> dict[str, Path]:
             kind = "success" if success else "failure"
             if kind in picked:
                 continue
-            target = FIGURES / f"{name}_{kind}.mp4"
+            target = FIGURES / f"{prefix}_{name}_{kind}.mp4"
             shutil.copyfile(video, target)
             picked[kind] = target
     return picked
 
 
-def results_table(work: Path, names: list[str], curves: dict) -> list[str]:
+def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> list[str]:
     """One markdown table: every model's budget, held-out replay and closed-loop stages, and its videos."""
     from lerobot_decowam.sim.legged.progress import STAGES
 
@@ -312,7 +317,7 @@ def results_table(work: Path, names: list[str], curves: dict) -> list[str]:
     ]  # fmt: skip
     for name in names:
         curve, row = curves[name], rates["rates"][name]
-        videos = example_videos(work, name)
+        videos = example_videos(work, name, prefix)
         links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.items()))
         whole = f"{curve['a_mse'][-1]:.3f}" + ("" if curve["a_mse_mean_action"][-1] == first["a_mse_mean_action"][-1]
                                                else f" ({curve['a_mse_mean_action'][-1]:.3f})")  # fmt: skip
@@ -323,22 +328,30 @@ def results_table(work: Path, names: list[str], curves: dict) -> list[str]:
     return lines
 
 
-def update_benchmarks_md(work: Path, names: list[str], curves: dict) -> None:
-    """Replace the closed-loop section of BENCHMARKS.md with the tables, plots and videos of `names`."""
+def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str) -> None:
+    """Replace `task`'s closed-loop section of BENCHMARKS.md with the tables, plots and videos of `names`.
+
+    Figures are named after the task's variant (`short_act_failure.mp4`), so tasks never overwrite
+    each other's.
+    """
+    from lerobot_decowam.sim.legged.env_config import TASKS
+
+    prefix = TASKS[task]
     FIGURES.mkdir(exist_ok=True)
-    lines = [BEGIN, "", *results_table(work, names, curves), ""]
-    shutil.copyfile(work / "stage_progress.png", FIGURES / "stage_progress.png")
-    lines += ["![stage progress](figures/stage_progress.png)", ""]
+    begin, end = markers(task)
+    lines = [begin, "", *results_table(work, names, curves, prefix), ""]
+    shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
+    lines += [f"![stage progress](figures/{prefix}_stage_progress.png)", ""]
     for name in names:
         curve = work / f"{name}_curves.png"
         if curve.is_file():
-            shutil.copyfile(curve, FIGURES / curve.name)
-            lines.append(f"![{name} learning curves](figures/{curve.name})")
-    lines += ["", END]
+            shutil.copyfile(curve, FIGURES / f"{prefix}_{curve.name}")
+            lines.append(f"![{name} learning curves](figures/{prefix}_{curve.name})")
+    lines += ["", end]
     text = (REPO / "BENCHMARKS.md").read_text()
-    if BEGIN in text:
-        head, _, rest = text.partition(BEGIN)
-        text = head + "\n".join(lines) + rest.partition(END)[2]
+    if begin in text:
+        head, _, rest = text.partition(begin)
+        text = head + "\n".join(lines) + rest.partition(end)[2]
     else:
         text = text.rstrip() + "\n\n" + "\n".join(lines) + "\n"
     (REPO / "BENCHMARKS.md").write_text(text)
@@ -346,19 +359,24 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    from lerobot_decowam.sim.legged.env_config import TASKS
+
+    parser.add_argument("--task", default="PickPlaceShort-v0", choices=tuple(TASKS), help="armdog_sim task")
     parser.add_argument("--models", default="decowam,act,diffusion", help="comma-separated model families")
-    parser.add_argument("--work", type=Path, default=REPO / "outputs" / "bench")
+    parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<task>")
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
+    parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
     args = parser.parse_args()
+    args.work = args.work or REPO / "outputs" / "bench" / args.task
     families = set(args.models.split(","))
     names = [name for name, spec in MODELS.items() if spec["family"] in families]
     if not names:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()})}")
     args.work.mkdir(parents=True, exist_ok=True)
-    data = record(args.work)
+    data = record(args.work, TASKS[args.task], args.demos)
     seconds = {name: train(args.work, data, name) for name in names}
     for name in names:
-        evaluate(args.work, name, args.episodes)
+        evaluate(args.work, name, args.episodes, args.task)
     # The tables cover every model this work folder has finished, so one family can be rerun alone.
     done = [name for name in MODELS if (args.work / f"{name}_eval" / "eval_info.json").is_file()]
     saved = args.work / "learning_curves.json"
@@ -374,8 +392,8 @@ def main() -> None:
     run([*progress, *evals], args.work / "progress.log")
     timing = args.work / "train_seconds.json"
     timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))
-    update_benchmarks_md(args.work, done, curves)
-    print("\n".join(results_table(args.work, done, curves)))
+    update_benchmarks_md(args.work, done, curves, args.task)
+    print("\n".join(results_table(args.work, done, curves, TASKS[args.task])))
 
 
 if __name__ == "__main__":

@@ -183,18 +183,22 @@ class _EncoderThread(threading.Thread):
 
     def put(self, frame: np.ndarray) -> None:
         while True:
-            if self.error is not None:
-                raise RuntimeError(f"video encoding of {self.path.name} failed: {self.error}") from self.error
+            self._raise_if_failed()
             try:
                 self.queue.put(frame, timeout=0.5)
                 return
             except queue.Full:
                 if not self.is_alive():
-                    raise RuntimeError(f"the video encoder of {self.path.name} stopped") from self.error
+                    # The thread may have failed while this put was waiting: its error is the news.
+                    self._raise_if_failed()
+                    raise RuntimeError(f"the video encoder of {self.path.name} stopped") from None
 
     def finish(self) -> None:
         self.put(None)
         self.join()
+        self._raise_if_failed()
+
+    def _raise_if_failed(self) -> None:
         if self.error is not None:
             raise RuntimeError(f"video encoding of {self.path.name} failed: {self.error}") from self.error
 

@@ -20,7 +20,7 @@ from .interface import CAMERAS, DIM  # numpy only
 
 POLICY_HZ = 15
 NAMESPACE = "armdog_sim"
-TASKS = {"PickPlace-v0": "transport", "PickPlaceShort-v0": "short"}
+TASKS = {"PickPlace-v0": "transport", "PickPlaceShort-v0": "short", "PickPlaceNear-v0": "near"}
 DEFAULT_MAX_STEPS = 300  # 20 s; the expert needs about 13 s
 
 
@@ -40,7 +40,7 @@ def register_envs() -> None:
 @EnvConfig.register_subclass("armdog_sim")
 @dataclass
 class ArmdogSimEnv(EnvConfig):
-    """Mobile pick-and-place with robosuite's floating Spot; `task` is `PickPlace-v0` or `PickPlaceShort-v0`."""
+    """Mobile pick-and-place with robosuite's floating Spot; `task` is a key of `TASKS` (`PickPlace-v0`, ...)."""
 
     task: str | None = "PickPlace-v0"
     fps: int = POLICY_HZ

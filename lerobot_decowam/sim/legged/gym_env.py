@@ -10,8 +10,9 @@ The reward is the fraction of the task's stages reached so far (`progress`), so 
 holds the count.
 `reset(seed=s)` gives the same initial layout as recording with seed s.
 
-The gymnasium ids `armdog_sim/PickPlace-v0` (transport variant) and
-`armdog_sim/PickPlaceShort-v0` (short variant) are registered by `env_config`.
+The gymnasium ids `armdog_sim/PickPlace-v0` (transport variant), `armdog_sim/PickPlaceShort-v0`
+(short variant) and `armdog_sim/PickPlaceNear-v0` (the short task from nearly one layout) are
+registered by `env_config`.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Record expert demonstrations of the simulated legged manipulator as raw ARMDOG episodes.
 
     python -m lerobot_decowam.sim.legged.record --raw-root DIR --episodes N --seed S \\
-        [--camera-size HxW] [--task-folder NAME] [--variant transport|short] [--camera-hz 15|30] [--depth]
+        [--camera-size HxW] [--task-folder NAME] [--variant transport|short|near] [--camera-hz 15|30] [--depth]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
@@ -18,6 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from .layout import VARIANTS
 from .raw_recorder import write_raw_episode
 
 ROBOT_TYPE = "armdog_sim"
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first episode; episode i uses seed + i")
     parser.add_argument("--camera-size", type=parse_size, default=(96, 128), help="HxW of both cameras")
     parser.add_argument("--task-folder", default=None, help="default: sim_pick_place_<variant>")
-    parser.add_argument("--variant", choices=("transport", "short"), default="transport")
+    parser.add_argument("--variant", choices=tuple(VARIANTS), default="transport")
     parser.add_argument("--camera-hz", type=int, choices=(15, 30), default=15, help="camera frame rate")
     parser.add_argument("--depth", action="store_true", help="also record each camera's depth (uint16 mm)")
     args = parser.parse_args(argv)
