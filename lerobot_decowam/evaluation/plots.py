@@ -52,14 +52,19 @@ def plot_frames(examples: dict[str, object], path: str | Path) -> Path:
     return Path(path)
 
 
-def plot_stage_rates(rates: dict[str, dict[str, float]], stages: Sequence[str], path: str | Path) -> Path:
-    """Grouped bars of cumulative completion rates in percent: one group per stage, one bar per model."""
+def plot_stage_rates(
+    rates: dict[str, dict[str, float]],
+    stages: Sequence[str],
+    path: str | Path,
+    ylabel: str = "cumulative completion (%)",
+) -> Path:
+    """Grouped bars of rates in percent: one group per stage (or measure), one bar per model."""
     fig, ax = plt.subplots(figsize=(7, 3))
     width = 0.8 / len(rates)
     for i, (name, row) in enumerate(rates.items()):
         ax.bar(np.arange(len(stages)) + i * width, [row[s] for s in stages], width, label=name)
     ax.set_xticks(np.arange(len(stages)) + 0.4 - width / 2, stages)
-    ax.set_ylabel("cumulative completion (%)")
+    ax.set_ylabel(ylabel)
     ax.set_ylim(0, 100)
     ax.legend(fontsize=8)
     fig.tight_layout()

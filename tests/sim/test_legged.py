@@ -22,6 +22,7 @@ from lerobot_decowam.armdog.writer import VideoOptions
 from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sample_layout
 from lerobot_decowam.sim.legged.progress import STAGES, stages_reached
+from lerobot_decowam.sim.legged.progress import main as progress_main
 
 from ..lerobot_cli import ENV, lerobot_eval, lerobot_train
 from .scripted_policy import scripted_eval
@@ -351,7 +352,8 @@ for step in range((len(conditions.history) - 1) // 2):
     rewards.append(progress.fraction)
     if conditions.history[2 * step + 2][-1]:
         break
-print(json.dumps({"commands": policy_rate.tolist(), "success": success, "rewards": rewards}))
+print(json.dumps({"commands": policy_rate.tolist(), "success": success, "rewards": rewards,
+                  "first_steps": conditions.first_step}))
 """
 
 
@@ -364,11 +366,11 @@ def test_lerobot_eval_reproduces_the_expert_and_a_held_action_reaches_no_stage(t
     steps = len(expert["rewards"])
     plan = tmp_path / "plan.json"
     plan.write_text(json.dumps([expert["commands"], "hold"]))
+    env = ["--env.type=armdog_sim", "--env.task=PickPlaceShort-v0", f"--env.episode_length={steps + 10}",
+           "--env.observation_height=16", "--env.observation_width=16", f"--seed={seed}"]  # fmt: skip
     info = scripted_eval(
-        tmp_path / "eval", "--env.type=armdog_sim", "--env.task=PickPlaceShort-v0",
-        f"--env.episode_length={steps + 10}", "--env.observation_height=16", "--env.observation_width=16",
-        f"--seed={seed}", plan=plan, episodes=2,
-    )  # fmt: skip
+        tmp_path / "eval", *env, f"--env.episode_records={tmp_path / 'eval' / 'episodes'}", plan=plan, episodes=2
+    )
     metrics = info["per_task"][0]["metrics"]
     # Episode 0 (seed 11) replays the expert: it ends at the expert's first success, not 10 steps later.
     assert metrics["successes"] == [True, False]
@@ -378,3 +380,32 @@ def test_lerobot_eval_reproduces_the_expert_and_a_held_action_reaches_no_stage(t
     assert metrics["max_rewards"][1] == 0.0 and metrics["sum_rewards"][1] == 0.0
     assert stages_reached(info) == [len(STAGES), 0]
     assert info["overall"]["pc_success"] == 50.0
+    # The env's records: stage and completion times on the control clock, as the expert reached them.
+    replayed, held = (json.loads((tmp_path / "eval" / "episodes" / f"seed_{s:06d}.json").read_text()) for s in (11, 12))
+    assert replayed["success"] and replayed["docked"] and replayed["coordinated"]
+    assert list(replayed["stage_times_s"].values()) == pytest.approx([step / 30 for step in expert["first_steps"]])
+    assert replayed["completion_time_s"] == pytest.approx(expert["first_steps"][-1] / 30)
+    assert not held["success"] and not held["docked"] and held["completion_time_s"] is None
+    assert replayed["perturbation"]["kind"] == "none" and replayed["perturbation"]["applied_at_s"] is None
+
+    # The same commands after a seeded push of the base 0.2 s in: played blind, they no longer dock.
+    pushed = scripted_eval(
+        tmp_path / "pushed", *env, f"--env.episode_records={tmp_path / 'pushed' / 'episodes'}",
+        "--env.perturbation.kind=base", "--env.perturbation.stage=start", "--env.perturbation.delay_s=0.2",
+        "--env.perturbation.distance=0.3", "--env.perturbation.yaw=0.4", plan=plan, episodes=1,
+    )  # fmt: skip
+    assert pushed["per_task"][0]["metrics"]["successes"] == [False]
+    record = json.loads((tmp_path / "pushed" / "episodes" / f"seed_{seed:06d}.json").read_text())
+    assert record["perturbation"]["applied_at_s"] == pytest.approx(0.2)
+    assert np.linalg.norm(record["perturbation"]["base_displacement"][:2]) == pytest.approx(0.3)
+
+    # Table VII from both: the expert's replay succeeds and docks unperturbed, fails pushed.
+    out = tmp_path / "tables"
+    evals = [f"expert={tmp_path / folder / 'eval_info.json'}" for folder in ("eval", "pushed")]
+    assert progress_main(["--eval", evals[0], "--eval", evals[1], "--output", str(out)]) == 0
+    tables = json.loads((out / "measures.json").read_text())
+    assert tables["table_vii_a"]["expert"] == {
+        "success": 50.0,
+        "completion_time_s": pytest.approx(replayed["completion_time_s"]),
+    }
+    assert tables["table_vii_b"]["expert"] == {"BD-SR": 50.0, "WBCM-SR": 50.0, "BDP-SR": 0.0, "AR-SR": None}

@@ -9,7 +9,7 @@ unpickle the config but never import `gym_env` themselves.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import gymnasium as gym
 from lerobot.configs import FeatureType, PolicyFeature
@@ -17,6 +17,8 @@ from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
 
 from .interface import CAMERAS, DIM  # numpy only
+from .measures import MeasureOptions  # numpy only
+from .perturbation import PerturbationOptions  # numpy only
 
 POLICY_HZ = 15
 NAMESPACE = "armdog_sim"
@@ -40,7 +42,13 @@ def register_envs() -> None:
 @EnvConfig.register_subclass("armdog_sim")
 @dataclass
 class ArmdogSimEnv(EnvConfig):
-    """Mobile pick-and-place with robosuite's floating Spot; `task` is a key of `TASKS` (`PickPlace-v0`, ...)."""
+    """Mobile pick-and-place with robosuite's floating Spot; `task` is a key of `TASKS` (`PickPlace-v0`, ...).
+
+    `measures` holds the thresholds of the closed-loop measures (`--env.measures.drift=0.05`),
+    `perturbation` a seeded base or cube perturbation (`--env.perturbation.kind=base
+    --env.perturbation.stage=grasp`), and `episode_records` a folder that receives one JSON
+    record per episode (put it in the eval's output folder: `progress` reads it from there).
+    """
 
     task: str | None = "PickPlace-v0"
     fps: int = POLICY_HZ
@@ -48,6 +56,9 @@ class ArmdogSimEnv(EnvConfig):
     observation_height: int = 96
     observation_width: int = 128
     render_mode: str = "rgb_array"
+    measures: MeasureOptions = field(default_factory=MeasureOptions)
+    perturbation: PerturbationOptions = field(default_factory=PerturbationOptions)
+    episode_records: str | None = None
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(DIM,)),
@@ -87,6 +98,9 @@ class ArmdogSimEnv(EnvConfig):
             "observation_width": self.observation_width,
             "render_mode": self.render_mode,
             "max_episode_steps": self.episode_length,
+            "measures": asdict(self.measures),
+            "perturbation": asdict(self.perturbation),
+            "episode_records": self.episode_records,
         }
 
 

@@ -10,6 +10,12 @@ The reward is the fraction of the task's stages reached so far (`progress`), so 
 holds the count.
 `reset(seed=s)` gives the same initial layout as recording with seed s.
 
+Success is the last of the ordered stages (`measures.EpisodeMonitor`), so the env's
+`is_success` and the stage tables cannot disagree. `measures` sets the thresholds of the
+closed-loop measures, `perturbation` an optional seeded base or cube perturbation, and
+`episode_records`, a folder, receives `seed_<seed>.json` per episode with its stage times,
+completion time, docking, base drift and perturbation (the `progress` tool reads them).
+
 The gymnasium ids `armdog_sim/PickPlace-v0` (transport variant), `armdog_sim/PickPlaceShort-v0`
 (short variant) and `armdog_sim/PickPlaceNear-v0` (the short task from nearly one layout) are
 registered by `env_config`.
@@ -17,6 +23,9 @@ registered by `env_config`.
 
 from __future__ import annotations
 
+import json
+import os
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -25,7 +34,8 @@ from gymnasium import spaces
 
 from . import interface
 from .env_config import POLICY_HZ  # importing env_config registers the gymnasium ids
-from .progress import StageTracker
+from .measures import EpisodeMonitor, MeasureOptions
+from .perturbation import Perturbation, PerturbationOptions
 from .task import CAMERAS, CONTROL_HZ, INSTRUCTION, LeggedPickPlace
 
 
@@ -40,6 +50,9 @@ class LeggedPickPlaceEnv(gym.Env):
         observation_height: int = 96,
         observation_width: int = 128,
         render_mode: str = "rgb_array",
+        measures: dict | None = None,
+        perturbation: dict | None = None,
+        episode_records: str | None = None,
     ):
         if render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}.")
@@ -64,7 +77,12 @@ class LeggedPickPlaceEnv(gym.Env):
         low[interface.BASE], high[interface.BASE] = -base_limit, base_limit
         self.action_space = spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
         self._last: dict[str, Any] | None = None
-        self._progress = StageTracker()
+        # Options arrive as dicts: the async vector env pickles its env kwargs into worker processes.
+        self._monitor = EpisodeMonitor(MeasureOptions(**(measures or {})), CONTROL_HZ)
+        self._perturbation = Perturbation(PerturbationOptions(**(perturbation or {})), CONTROL_HZ)
+        self._records = Path(episode_records) if episode_records else None
+        self._seed: int | None = None
+        self._unrecorded = False
 
     def _observation(self) -> dict[str, Any]:
         obs = {
@@ -77,22 +95,65 @@ class LeggedPickPlaceEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         episode_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self._write_record()  # an episode cut short by the time limit ends at the next reset
         self._task.reset_episode(episode_seed)
-        self._progress.reset()
-        reached = self._progress.update(self._task.stage_conditions())
+        # Only seeded episodes are recorded: a vector env's autoreset after the last one passes no seed.
+        self._seed, self._unrecorded = episode_seed, seed is not None
+        self._monitor.reset()
+        self._perturbation.reset(episode_seed)
+        reached = self._update_monitor()
         return self._observation(), {"is_success": False, "stages_reached": reached}
+
+    def _update_monitor(self) -> int:
+        task = self._task
+        reached = self._monitor.update(
+            task.stage_conditions(self._monitor.options), task.base_pose_xy_yaw(), task.base_velocity()
+        )
+        self._perturbation.arm(self._monitor.stages.first_step)
+        return reached
+
+    def _perturb(self) -> None:
+        step = self._monitor.stages.steps
+        delta = self._perturbation.base_increment(step)
+        if delta is not None:
+            self._task.displace_base(delta)
+        cube = self._perturbation.cube_pose(step, self._task.layout.cube[:2])
+        if cube is not None:
+            self._task.place_cube(*cube)
 
     def step(self, action: np.ndarray):
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (interface.DIM,):
             raise ValueError(f"action must have shape ({interface.DIM},), got {action.shape}.")
         for _ in range(self._substeps):
+            self._perturb()
             self._task.apply(action)
-            conditions = self._task.stage_conditions()
-            reached = self._progress.update(conditions)
-        success = conditions[-1]  # `is_success` now, whatever the order the stages were reached in
+            reached = self._update_monitor()
+        success = self._monitor.success
+        if success:
+            self._write_record()
         info = {"is_success": success, "stages_reached": reached}
-        return self._observation(), self._progress.fraction, success, False, info
+        return self._observation(), self._monitor.fraction, success, False, info
+
+    def episode_record(self) -> dict:
+        """The current episode's measures (`measures.EpisodeMonitor.record`) and perturbation."""
+        return {
+            "seed": self._seed,
+            "variant": self.task,
+            "control_steps": self._monitor.stages.steps,
+            **self._monitor.record(),
+            "perturbation": self._perturbation.record(),
+        }
+
+    def _write_record(self) -> None:
+        if self._records is None or not self._unrecorded:
+            return
+        self._unrecorded = False
+        self._records.mkdir(parents=True, exist_ok=True)
+        path = self._records / f"seed_{self._seed:06d}.json"
+        partial = path.with_suffix(f".{os.getpid()}.tmp")
+        partial.write_text(json.dumps(self.episode_record(), indent=1))
+        partial.replace(path)  # whole files only, also with several env processes writing
 
     def render(self) -> np.ndarray:
         """The latest head camera image, (H, W, 3) uint8."""
@@ -101,4 +162,5 @@ class LeggedPickPlaceEnv(gym.Env):
         return self._last["pixels"]["head"]
 
     def close(self) -> None:
+        self._write_record()
         self._task.close()

@@ -8,7 +8,9 @@ along the table. The simulated task says which stage conditions hold at a given 
 In `lerobot-eval`, the env's reward is the fraction of stages reached so far, so the
 `max_rewards` LeRobot records per episode in `eval_info.json` is that episode's final
 progress. `python -m lerobot_decowam.sim.legged.progress --eval NAME=eval_info.json ...`
-turns one or more such files into the cumulative completion table and a bar chart.
+turns one or more such files into the cumulative completion table and a bar chart, and, where
+the env wrote its episode records beside them (`robustness`), into the paper's Table VII(a)
+and (b) (`measures.{md,json,png}`).
 """
 
 from __future__ import annotations
@@ -88,11 +90,14 @@ def markdown_table(rates: dict[str, dict[str, float]], episodes: dict[str, int])
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument(
-        "--eval", action="append", required=True, metavar="NAME=PATH", help="a lerobot-eval eval_info.json, repeatable"
-    )
-    parser.add_argument("--output", type=Path, required=True, help="folder for stage_progress.{md,json,png}")
+        "--eval", action="append", required=True, metavar="NAME=PATH",
+        help="a lerobot-eval eval_info.json, repeatable; one NAME may name its evaluations under each perturbation",
+    )  # fmt: skip
+    parser.add_argument("--output", type=Path, required=True, help="folder for stage_progress.* and measures.*")
     args = parser.parse_args(argv)
-    rates, counts = {}, {}
+    from .robustness import load_records, perturbation_kind  # numpy only
+
+    rates, counts, by_model = {}, {}, {}
     try:
         for item in args.eval:
             name, sep, path = item.partition("=")
@@ -103,18 +108,32 @@ def main(argv: list[str] | None = None) -> int:
             except (OSError, json.JSONDecodeError) as exc:
                 raise ValueError(f"--eval {path} cannot be read as JSON ({exc}).") from exc
             reached = stages_reached(info, path)
-            rates[name], counts[name] = completion_rates(reached), len(reached)
+            records = load_records(Path(path), info)
+            kind = perturbation_kind(records)
+            if kind in by_model.get(name, {}) or (kind == "none" and name in rates):
+                raise ValueError(
+                    f"--eval {name} is given twice for perturbation {kind!r}; expected one evaluation each."
+                )
+            if records is not None:
+                by_model.setdefault(name, {})[kind] = records
+            if kind == "none":  # the stage table is the unperturbed protocol
+                rates[name], counts[name] = completion_rates(reached), len(reached)
     except ValueError as exc:
         print(f"progress: {exc}", file=sys.stderr)
         return 2
     from ...evaluation.plots import plot_stage_rates  # here: the env workers import this module, not matplotlib
 
     args.output.mkdir(parents=True, exist_ok=True)
-    table = markdown_table(rates, counts)
-    (args.output / "stage_progress.md").write_text(table)
-    (args.output / "stage_progress.json").write_text(json.dumps({"episodes": counts, "rates": rates}, indent=2))
-    plot_stage_rates(rates, STAGES, args.output / "stage_progress.png")
-    print(table)
+    if rates:
+        table = markdown_table(rates, counts)
+        (args.output / "stage_progress.md").write_text(table)
+        (args.output / "stage_progress.json").write_text(json.dumps({"episodes": counts, "rates": rates}, indent=2))
+        plot_stage_rates(rates, STAGES, args.output / "stage_progress.png")
+        print(table)
+    if by_model:
+        from .robustness import write_tables
+
+        print(write_tables(by_model, args.output))
     return 0
 
 

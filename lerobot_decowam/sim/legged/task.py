@@ -36,6 +36,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements, new_eleme
 
 from . import interface
 from .layout import CUBE_HALF, TABLE_TOP, VARIANTS, Layout, sample_layout
+from .measures import MeasureOptions, in_reach
 from .progress import STAGES
 from .rendering import attach_context, render_rgb, render_rgbd
 
@@ -43,10 +44,9 @@ CONTROL_HZ = 30  # two control steps per 15 Hz policy step; 20 physics steps of 
 PHYSICS_DT = 1.0 / 600.0  # robosuite's default 1/500 s does not divide 1/30 s
 TABLE_SIZE = (0.8, 1.8, 0.05)  # depth (x), length (y), thickness; the layout ranges in `layout` assume it
 TARGET_RADIUS = 0.05
-# Stage thresholds (`stage_conditions`): the grasp centre near the cube centre counts as an approach,
-# the cube raised this far above its resting height while touched counts as held.
-APPROACH_RADIUS = 0.04
+# The cube raised this far above its resting height while touched counts as held (`stage_conditions`).
 LIFTED = 0.01
+DEFAULT_MEASURES = MeasureOptions()
 BASE_HEIGHT = 0.7  # height of the base body; fixed because the legs are frozen
 INSTRUCTION = "pick up the red cube and put it on the green disk"
 CAMERAS = interface.CAMERAS
@@ -207,7 +207,6 @@ class LeggedPickPlace(Lift):
         self._cube_qpos = m.get_joint_qpos_addr(self.cube.joints[0])
         self._target_geom = m.geom_name2id("target")
         self._gripper_bodies = {i for i in range(m.nbody) if m.body_id2name(i).startswith("gripper0_")}
-        self._tcp_site = m.site_name2id(TCP_SITE)
 
     # ── episodes ────────────────────────────────────────────────────────────
 
@@ -332,13 +331,14 @@ class LeggedPickPlace(Lift):
                 return True
         return False
 
-    def stage_conditions(self) -> tuple[bool, bool, bool, bool, bool]:
+    def stage_conditions(self, options: MeasureOptions = DEFAULT_MEASURES) -> tuple[bool, bool, bool, bool, bool]:
         """Whether each stage of `progress.STAGES` holds now, each judged alone (`StageTracker` orders them).
 
-        approach: the grasp centre within `APPROACH_RADIUS` of the cube centre; grasp: the gripper
+        approach: the cube in the base's reach region (`measures.in_reach`); grasp: the gripper
         touches the cube and it is `LIFTED` off the table; transport: held, and at most half its
         starting x-y distance from the target; placement: resting on the target; success: placed
-        and released.
+        and released. `is_success` is the last condition alone; episodes are judged on the
+        ordered stages (`measures.EpisodeMonitor`).
         """
         if self.layout is None:
             return (False,) * len(STAGES)
@@ -348,7 +348,7 @@ class LeggedPickPlace(Lift):
         to_target = float(np.linalg.norm(cube[:2] - self.layout.target))
         placed = to_target < TARGET_RADIUS and cube[2] < TABLE_TOP + CUBE_HALF + 0.01
         return (
-            bool(np.linalg.norm(self.sim.data.site_xpos[self._tcp_site] - cube) < APPROACH_RADIUS),
+            in_reach(self.base_pose_xy_yaw(), cube[:2], options),
             bool(held),
             bool(held and to_target <= 0.5 * self._start_distance),
             bool(placed),
@@ -357,3 +357,18 @@ class LeggedPickPlace(Lift):
 
     def is_success(self) -> bool:
         return self.stage_conditions()[-1]
+
+    # ── perturbations ───────────────────────────────────────────────────────
+
+    def displace_base(self, delta: np.ndarray) -> None:
+        """Add world (dx, dy, dyaw) to the base pose, keeping its velocity (a push, not a reset)."""
+        self.sim.data.qpos[self.base_qpos_addr] += delta
+        self.sim.forward()
+
+    def place_cube(self, x: float, y: float, yaw: float) -> None:
+        """Put the cube at rest on the table at world (x, y) and `yaw`, wherever it was."""
+        start, _ = self._cube_qpos
+        self.sim.data.qpos[start : start + 7] = np.concatenate([[x, y, TABLE_TOP + CUBE_HALF], _yaw_quat_wxyz(yaw)])
+        dof = self.sim.model.get_joint_qvel_addr(self.cube.joints[0])
+        self.sim.data.qvel[dof[0] : dof[1]] = 0.0
+        self.sim.forward()

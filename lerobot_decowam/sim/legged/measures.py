@@ -1,0 +1,159 @@
+"""The paper's closed-loop measures (Table VII) as predicates on the simulator's state, thresholds as options.
+
+The paper names its measures without defining them. Here each is a predicate on what the
+simulator exposes at every control step (`docs/closed_loop_measures.md` has the same text):
+
+- **reach region**: the cube centre between `reach_min` and `reach_max` ahead of the base centre
+  along the base's heading, at most `reach_lateral` to either side, and the base's yaw within
+  `reach_heading` of the bearing to the cube. The expert docks 0.85-0.88 m behind the cube,
+  square to the table, in the middle of it.
+- **approach** (the first stage): the base inside the reach region: the mobile base's approach.
+- **BD, base docking**: the base *stopped* in the reach region (speed under `stopped_speed`,
+  yaw rate under `stopped_yaw_rate`) at some control step before the grasp is reached.
+- **WBCM, whole-body coordinated manipulation**: the task succeeds after a docking, and in each
+  phase that needs the base held still the base stays within `drift` (m) and `drift_yaw` (rad)
+  of its pose at the phase's start: from docking to the grasp (the arm descends, closes and
+  lifts) and from the placement to the release. The phase that needs both to move together is
+  the transport stage itself (the base carries the held cube), which success includes.
+- **BDP and AR** are success under a base or cube perturbation (`perturbation`).
+
+Stages are ordered and cumulative (`progress.StageTracker`); success is the last of them, so
+the env's `is_success` and every table agree.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .errors import SimOptionError
+from .progress import STAGES, StageTracker
+
+GRASP, PLACEMENT, SUCCESS = STAGES.index("grasp"), STAGES.index("placement"), STAGES.index("success")
+
+
+@dataclass(frozen=True)
+class MeasureOptions:
+    """Thresholds of the reach region, of a stopped base and of base drift (metres, radians, per second)."""
+
+    reach_min: float = 0.78
+    reach_max: float = 0.95
+    reach_lateral: float = 0.08
+    reach_heading: float = 0.3
+    stopped_speed: float = 0.03
+    stopped_yaw_rate: float = 0.05
+    drift: float = 0.03
+    drift_yaw: float = 0.05
+
+    def __post_init__(self):
+        if not 0 < self.reach_min < self.reach_max:
+            raise SimOptionError(
+                f"the reach region needs 0 < reach_min < reach_max, got {self.reach_min}, {self.reach_max}."
+            )
+        for name in ("reach_lateral", "reach_heading", "stopped_speed", "stopped_yaw_rate", "drift", "drift_yaw"):
+            if getattr(self, name) <= 0:
+                raise SimOptionError(f"{name} must be positive, got {getattr(self, name)}.")
+
+
+def wrap(angle: float) -> float:
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def in_reach(base: np.ndarray, cube_xy: np.ndarray, options: MeasureOptions) -> bool:
+    """Whether the cube at world `cube_xy` is in the reach region of the base at world (x, y, yaw) `base`."""
+    x, y, yaw = base
+    dx, dy = cube_xy[0] - x, cube_xy[1] - y
+    ahead = np.cos(yaw) * dx + np.sin(yaw) * dy
+    side = -np.sin(yaw) * dx + np.cos(yaw) * dy
+    bearing = np.arctan2(dy, dx)
+    return bool(
+        options.reach_min <= ahead <= options.reach_max
+        and abs(side) <= options.reach_lateral
+        and abs(wrap(yaw - bearing)) <= options.reach_heading
+    )
+
+
+class _Phase:
+    """The largest base drift (m, rad) from the base pose at the phase's start."""
+
+    def __init__(self, anchor: np.ndarray):
+        self.anchor = anchor.copy()
+        self.translation = 0.0
+        self.rotation = 0.0
+
+    def update(self, base: np.ndarray) -> None:
+        self.translation = max(self.translation, float(np.linalg.norm(base[:2] - self.anchor[:2])))
+        self.rotation = max(self.rotation, abs(wrap(base[2] - self.anchor[2])))
+
+    def within(self, options: MeasureOptions) -> bool:
+        return self.translation <= options.drift and self.rotation <= options.drift_yaw
+
+
+class EpisodeMonitor:
+    """Stages, docking and static-phase drift of one episode, fed once per control step.
+
+    `update(conditions, base, velocity)`: `conditions` per stage of `STAGES` judged alone (the
+    first is `in_reach`), `base` the world (x, y, yaw), `velocity` the body-frame (vx, vy, wz).
+    """
+
+    def __init__(self, options: MeasureOptions, control_hz: int):
+        self.options = options
+        self.control_hz = control_hz
+        self.stages = StageTracker()
+        self.reset()
+
+    def reset(self) -> None:
+        self.stages.reset()
+        self.dock_step: int | None = None
+        self.phases: dict[str, _Phase] = {}
+
+    def update(self, conditions: Sequence[bool], base: np.ndarray, velocity: np.ndarray) -> int:
+        step = self.stages.steps
+        before = self.stages.reached
+        reached = self.stages.update(conditions)
+        stopped = np.linalg.norm(velocity[:2]) < self.options.stopped_speed
+        stopped = stopped and abs(velocity[2]) < self.options.stopped_yaw_rate
+        if self.dock_step is None and before <= GRASP and conditions[0] and stopped:
+            self.dock_step = step
+            self.phases["grasp"] = _Phase(base)
+        if before <= PLACEMENT < reached:
+            self.phases["place"] = _Phase(base)
+        # A phase takes drift until the stage that ends it is reached, that step included.
+        if "grasp" in self.phases and before <= GRASP:
+            self.phases["grasp"].update(base)
+        if "place" in self.phases and before <= SUCCESS:
+            self.phases["place"].update(base)
+        return reached
+
+    @property
+    def success(self) -> bool:
+        return self.stages.reached == len(STAGES)
+
+    @property
+    def fraction(self) -> float:
+        return self.stages.fraction
+
+    def seconds(self, step: int | None) -> float | None:
+        return None if step is None else step / self.control_hz
+
+    def record(self) -> dict:
+        """The episode's measures, JSON-ready (times in seconds since the reset)."""
+        stage_times = {stage: self.seconds(step) for stage, step in zip(STAGES, self.stages.first_step, strict=True)}
+        drift = {name: [phase.translation, phase.rotation] for name, phase in self.phases.items()}
+        coordinated = (
+            self.success
+            and self.dock_step is not None
+            and all(name in self.phases and self.phases[name].within(self.options) for name in ("grasp", "place"))
+        )
+        return {
+            "stage_times_s": stage_times,
+            "success": self.success,
+            "completion_time_s": stage_times["success"],
+            "docked": self.dock_step is not None,
+            "dock_time_s": self.seconds(self.dock_step),
+            "drift": drift,
+            "coordinated": bool(coordinated),
+            "measure_options": asdict(self.options),
+        }

@@ -1,0 +1,125 @@
+"""The paper's Table VII from per-episode records: (a) success and completion time, (b) the robustness rates.
+
+`lerobot-eval` writes `eval_info.json` itself, with rewards, success and seed per episode and
+no room for an env's own measures, so the env writes one record per episode into the folder
+named by `--env.episode_records` (`gym_env`); put it in the eval's output folder as
+`episodes/` and the records are read from beside `eval_info.json`, checked against it episode
+for episode, success included.
+
+Per model, the evaluation without perturbation gives Table VII(a) (success rate, mean
+completion time over the successful episodes) and the BD-SR and WBCM-SR columns of (b); the
+evaluation with `--env.perturbation.kind=base` gives BDP-SR and the one with `kind=cube` AR-SR
+(success over all episodes, a perturbation counting wherever its trigger was reached).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+RECORDS = "episodes"
+MEASURE_OF_KIND = {"base": "BDP-SR", "cube": "AR-SR"}
+RATES = ("BD-SR", "WBCM-SR", "BDP-SR", "AR-SR")
+
+
+def load_records(eval_info_path: Path, eval_info: dict) -> list[dict] | None:
+    """The env's records beside `eval_info_path`, in the order of its episodes; `None` if there are none.
+
+    `lerobot-eval` seeds episode i with `--seed` + i and lists episodes in that order without
+    their seeds, so the records, sorted by seed, must match its episodes one for one, success
+    included. Raises ValueError, one sentence, where they do not.
+    """
+    folder = Path(eval_info_path).parent / RECORDS
+    if not folder.is_dir():
+        return None
+    successes = [bool(s) for task in eval_info.get("per_task", []) for s in task["metrics"]["successes"]]
+    paths = sorted(folder.glob("seed_*.json"))
+    if len(paths) != len(successes):
+        raise ValueError(
+            f"{folder} holds {len(paths)} episode records but {eval_info_path} lists {len(successes)} episodes; "
+            "expected the records of that evaluation alone."
+        )
+    records = []
+    for episode, (path, success) in enumerate(zip(paths, successes, strict=True)):
+        try:
+            record = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ValueError(f"{path} cannot be read as an episode record ({exc}).") from exc
+        if bool(record["success"]) != success:
+            raise ValueError(
+                f"{path} says success={record['success']} but episode {episode} of {eval_info_path} says {success}; "
+                "the records belong to another evaluation."
+            )
+        records.append(record)
+    kinds = {record["perturbation"]["kind"] for record in records}
+    if len(kinds) > 1:
+        raise ValueError(f"{folder} mixes perturbations {sorted(kinds)}; expected the records of one evaluation.")
+    return records
+
+
+def perturbation_kind(records: list[dict] | None) -> str:
+    return records[0]["perturbation"]["kind"] if records else "none"
+
+
+def completion(records: list[dict]) -> dict[str, float | None]:
+    """Table VII(a): success rate (%) and mean completion time (s) of the successful episodes."""
+    times = [record["completion_time_s"] for record in records if record["success"]]
+    return {
+        "success": 100.0 * len(times) / len(records),
+        "completion_time_s": float(np.mean(times)) if times else None,
+    }
+
+
+def robustness_rates(by_kind: dict[str, list[dict]]) -> dict[str, float | None]:
+    """Table VII(b) for one model from its records per perturbation kind; `None` where not evaluated."""
+    rates: dict[str, float | None] = dict.fromkeys(RATES)
+    nominal = by_kind.get("none")
+    if nominal:
+        rates["BD-SR"] = 100.0 * np.mean([record["docked"] for record in nominal])
+        rates["WBCM-SR"] = 100.0 * np.mean([record["coordinated"] for record in nominal])
+    for kind, measure in MEASURE_OF_KIND.items():
+        if by_kind.get(kind):
+            rates[measure] = 100.0 * np.mean([record["success"] for record in by_kind[kind]])
+    return {key: None if value is None else float(value) for key, value in rates.items()}
+
+
+def _cell(value: float | None, digits: int = 1) -> str:
+    return "" if value is None else f"{value:.{digits}f}"
+
+
+def markdown_tables(table_a: dict[str, dict], table_b: dict[str, dict], episodes: dict[str, dict[str, int]]) -> str:
+    lines = [
+        "Table VII(a)",
+        "",
+        "| model | episodes | success (%) | mean completion time (s) |",
+        "|---|---:|---:|---:|",
+    ]
+    for name, row in table_a.items():
+        lines.append(
+            f"| {name} | {episodes[name].get('none', 0)} | {_cell(row['success'])} | "
+            f"{_cell(row['completion_time_s'], 2)} |"
+        )
+    lines += ["", "Table VII(b)", "", "| model | " + " | ".join(f"{r} (%)" for r in RATES) + " |"]
+    lines.append("|---|" + "---:|" * len(RATES))
+    for name, row in table_b.items():
+        lines.append(f"| {name} | " + " | ".join(_cell(row[r]) for r in RATES) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> str:
+    """`measures.{md,json,png}` in `output` from each model's records per perturbation kind."""
+    from ...evaluation.plots import plot_stage_rates
+
+    table_a = {name: completion(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    table_b = {name: robustness_rates(kinds) for name, kinds in by_model.items()}
+    episodes = {name: {kind: len(records) for kind, records in kinds.items()} for name, kinds in by_model.items()}
+    text = markdown_tables(table_a, table_b, episodes)
+    (output / "measures.md").write_text(text)
+    (output / "measures.json").write_text(
+        json.dumps({"episodes": episodes, "table_vii_a": table_a, "table_vii_b": table_b}, indent=2)
+    )
+    charted = {name: {r: row[r] or 0.0 for r in RATES} for name, row in table_b.items()}
+    plot_stage_rates(charted, RATES, output / "measures.png", ylabel="success rate (%)")
+    return text

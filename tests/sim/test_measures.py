@@ -1,0 +1,138 @@
+"""The closed-loop measures and perturbations as predicates, fed by hand (no simulator)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lerobot_decowam.sim.legged.errors import SimOptionError
+from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, in_reach
+from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
+from lerobot_decowam.sim.legged.progress import STAGES
+
+OPTIONS = MeasureOptions()
+STILL, MOVING = np.zeros(3), np.array([0.2, 0.0, 0.0])
+# Each stage's conditions holding alone, with those of the stages before it.
+NONE, APPROACH, GRASP, TRANSPORT, PLACEMENT, SUCCESS = ([True] * k + [False] * (5 - k) for k in range(6))
+
+
+def test_the_reach_region_is_ahead_of_the_base_within_its_tolerances():
+    cube = np.array([0.0, 0.0])
+    assert in_reach(np.array([-0.86, 0.0, 0.0]), cube, OPTIONS)  # where the expert docks
+    assert not in_reach(np.array([-1.2, 0.0, 0.0]), cube, OPTIONS)  # too far behind
+    assert not in_reach(np.array([-0.7, 0.0, 0.0]), cube, OPTIONS)  # too close
+    assert not in_reach(np.array([-0.86, 0.12, 0.0]), cube, OPTIONS)  # beside, not ahead
+    assert not in_reach(np.array([-0.86, 0.0, 0.5]), cube, OPTIONS)  # turned away
+    # The same geometry rotated: a base facing +y with the cube ahead of it.
+    assert in_reach(np.array([0.0, -0.86, np.pi / 2]), cube, OPTIONS)
+    assert not in_reach(np.array([0.0, -0.86, 0.0]), cube, OPTIONS)
+
+
+def feed(monitor, steps):
+    for conditions, base, velocity in steps:
+        monitor.update(conditions, np.asarray(base, dtype=float), velocity)
+
+
+def test_an_orderly_episode_docks_keeps_still_and_counts_as_coordinated():
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    at_dock = [-0.86, 0.0, 0.0]
+    feed(monitor, [
+        (NONE, [-1.2, 0.0, 0.0], MOVING),
+        (APPROACH, at_dock, MOVING),  # in reach while driving: approached, not docked
+        (APPROACH, at_dock, STILL),  # docked at step 2
+        (APPROACH, [-0.85, 0.005, 0.0], STILL),  # 1.1 cm of drift while the arm works
+        (GRASP, [-0.85, 0.005, 0.0], STILL),
+        (TRANSPORT, [-0.86, 0.1, 0.0], MOVING),  # the base carries the cube: no bound
+        (PLACEMENT, [-0.86, 0.2, 0.0], STILL),
+        (SUCCESS, [-0.86, 0.21, 0.0], STILL),
+        (SUCCESS, [-0.5, 0.5, 0.0], MOVING),  # after success nothing counts
+    ])  # fmt: skip
+    record = monitor.record()
+    assert record["success"] and record["docked"] and record["coordinated"]
+    assert record["dock_time_s"] == pytest.approx(2 / 30)
+    assert list(record["stage_times_s"]) == list(STAGES)
+    assert list(record["stage_times_s"].values()) == pytest.approx([step / 30 for step in (1, 4, 5, 6, 7)])
+    assert record["completion_time_s"] == pytest.approx(7 / 30)
+    assert record["drift"]["grasp"][0] == pytest.approx(np.hypot(0.01, 0.005))
+    assert record["drift"]["place"][0] == pytest.approx(0.01)
+
+
+def test_base_motion_while_the_arm_grasps_fails_coordination_not_success():
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    feed(monitor, [
+        (APPROACH, [-0.86, 0.0, 0.0], STILL),
+        (APPROACH, [-0.86, 0.05, 0.0], MOVING),  # 5 cm of base motion before the grasp
+        (GRASP, [-0.86, 0.05, 0.0], STILL),
+        (TRANSPORT, [-0.86, 0.1, 0.0], MOVING),
+        (PLACEMENT, [-0.86, 0.2, 0.0], STILL),
+        (SUCCESS, [-0.86, 0.2, 0.0], STILL),
+    ])  # fmt: skip
+    record = monitor.record()
+    assert record["success"] and record["docked"] and not record["coordinated"]
+    assert record["drift"]["grasp"][0] == pytest.approx(0.05)
+
+
+def test_a_grasp_without_stopping_is_no_docking_and_stages_only_count_in_order():
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    feed(monitor, [
+        ([False, False, False, False, True], [-1.2, 0.0, 0.0], STILL),  # "placed and released" before anything
+        (APPROACH, [-0.86, 0.0, 0.0], MOVING),
+        (GRASP, [-0.86, 0.0, 0.0], MOVING),
+        (GRASP, [-0.86, 0.0, 0.0], STILL),  # stopping after the grasp is no docking
+    ])  # fmt: skip
+    record = monitor.record()
+    assert not record["success"] and record["completion_time_s"] is None
+    assert not record["docked"] and not record["coordinated"]
+    assert monitor.stages.reached == 2
+
+
+def test_perturbations_are_seeded_start_at_their_trigger_and_spread_the_push():
+    options = PerturbationOptions(kind="base", stage="grasp", delay_s=0.5, distance=0.1, yaw=0.15, duration_s=0.4)
+    a, b, c = (Perturbation(options, control_hz=30) for _ in range(3))
+    a.reset(5), b.reset(5), c.reset(6)
+    assert np.array_equal(a.direction, b.direction) and not np.array_equal(a.direction, c.direction)
+    first = [None] * len(STAGES)
+    a.arm(first)
+    assert a.start_step is None and a.base_increment(100) is None  # not triggered yet
+    first[STAGES.index("grasp")] = 40
+    a.arm(first)
+    assert a.start_step == 40 + 15
+    assert a.base_increment(54) is None
+    pushes = [a.base_increment(step) for step in range(55, 80)]
+    applied = np.array([p for p in pushes if p is not None])
+    assert len(applied) == 12  # 0.4 s at 30 Hz
+    total = applied.sum(axis=0)
+    assert np.linalg.norm(total[:2]) == pytest.approx(0.1) and abs(total[2]) == pytest.approx(0.15)
+    record = a.record()
+    assert record["applied_at_s"] == pytest.approx(55 / 30) and record["kind"] == "base"
+
+
+def test_the_cube_is_put_back_once_beside_its_start():
+    perturbation = Perturbation(PerturbationOptions(kind="cube", stage="transport", delay_s=0.0, distance=0.1), 30)
+    perturbation.reset(3)
+    first = [1, 2, 3, None, None]
+    perturbation.arm(first)
+    pose = perturbation.cube_pose(3, np.array([-0.15, 0.2]))
+    assert pose[0] == -0.15 and abs(pose[1] - 0.2) == pytest.approx(0.1) and abs(pose[2]) <= np.pi / 4
+    assert perturbation.cube_pose(4, np.array([-0.15, 0.2])) is None  # once
+
+
+def test_each_perturbation_starts_at_its_own_stage_unless_told():
+    assert PerturbationOptions(kind="base").stage == "approach"
+    assert PerturbationOptions(kind="cube").stage == "transport"
+    assert PerturbationOptions(kind="cube", stage="grasp").stage == "grasp"
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (lambda: PerturbationOptions(kind="push"), "kind must be one of"),
+        (lambda: PerturbationOptions(stage="success"), "stage must be one of"),
+        (lambda: PerturbationOptions(distance=-0.1), "distance must not be negative"),
+        (lambda: MeasureOptions(reach_min=1.0, reach_max=0.9), "reach_min < reach_max"),
+        (lambda: MeasureOptions(drift=0.0), "drift must be positive"),
+    ],
+)
+def test_mistaken_options_are_one_sentence(options, message):
+    with pytest.raises(SimOptionError, match=message):
+        options()
