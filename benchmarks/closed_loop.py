@@ -10,8 +10,9 @@
    steps; LeRobot's ACT and Diffusion Policy without ImageNet weights);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, and replays the DECOWAM checkpoints on the held-out split;
-4. writes `closed_loop.md` / `.json` (success and cumulative stage progress per model, training
-   wall time) and `stage_progress.png` into `--work`, and the task's section of BENCHMARKS.md.
+4. writes `stage_progress.*` (cumulative stage progress per model), `measures.*` (the paper's
+   Table VII from the env's episode records: success, mean completion time, BD-SR, WBCM-SR) and
+   `train_seconds.json` into `--work`, and the task's section of BENCHMARKS.md.
 
 A step whose output already exists is skipped, so an interrupted run continues where it stopped,
 and `--models decowam` runs one family alone (about two hours).
@@ -141,7 +142,8 @@ def evaluate(work: Path, name: str, episodes: int, task: str) -> Path:
         return info
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
-         "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
+         "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}",
+         f"--env.episode_records={out / 'episodes'}"],
         work / f"{name}_eval.log")  # fmt: skip
     return info
 
@@ -307,13 +309,15 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
     from lerobot_decowam.sim.legged.progress import STAGES
 
     rates = json.loads((work / "stage_progress.json").read_text())
+    measures = work / "measures.json"  # from the env's episode records, where the evaluations wrote them
+    completion = json.loads(measures.read_text())["table_vii_a"] if measures.is_file() else {}
     first = curves[names[0]]
     lines = [
         f"| model | steps | training time (min) | held-out A-MSE | A-MSE, first {EXECUTED} actions | "
-        + " | ".join(f"{stage} (%)" for stage in STAGES) + " | videos |",
-        "|---|---:|---:|---:|---:|" + "---:|" * len(STAGES) + "---|",
+        + " | ".join(f"{stage} (%)" for stage in STAGES) + " | mean completion time (s) | videos |",
+        "|---|---:|---:|---:|---:|" + "---:|" * len(STAGES) + "---:|---|",
         f"| always the mean action | | | {first['a_mse_mean_action'][-1]:.3f} | "
-        f"{first['a_mse_executed_mean_action'][-1]:.3f} |" + " |" * len(STAGES) + " |",
+        f"{first['a_mse_executed_mean_action'][-1]:.3f} |" + " |" * len(STAGES) + " | |",
     ]  # fmt: skip
     for name in names:
         curve, row = curves[name], rates["rates"][name]
@@ -321,9 +325,12 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
         links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.items()))
         whole = f"{curve['a_mse'][-1]:.3f}" + ("" if curve["a_mse_mean_action"][-1] == first["a_mse_mean_action"][-1]
                                                else f" ({curve['a_mse_mean_action'][-1]:.3f})")  # fmt: skip
+        seconds = completion.get(name, {}).get("completion_time_s")
         lines.append(
             f"| {name} | {curve['steps'][-1]} | {step_seconds(work, name) / 60:.0f} | {whole} | "
-            f"{curve['a_mse_executed'][-1]:.3f} | " + " | ".join(f"{row[s]:.0f}" for s in STAGES) + f" | {links} |"
+            f"{curve['a_mse_executed'][-1]:.3f} | "
+            + " | ".join(f"{row[s]:.0f}" for s in STAGES)
+            + f" | {'' if seconds is None else f'{seconds:.1f}'} | {links} |"
         )
     return lines
 
