@@ -6,6 +6,11 @@ carry the cube along the table with the base, lower it 1 cm past its resting hei
 target, open and raise the arm. Arm goals come from `ArmIK` at the start of each
 motion and are interpolated in joint space; base commands come from a proportional controller
 on the pose error with an acceleration limit.
+
+The expert replans from the true state: the base controller closes the loop on the base pose
+throughout, and when the cube is not held after the lift, slips out during the carry, or is
+not on the target after the release (a push or a knock), it opens the gripper, raises the arm
+and starts over from the cube's pose then, up to `ATTEMPTS` times.
 """
 
 from __future__ import annotations
@@ -16,7 +21,7 @@ import numpy as np
 
 from . import interface
 from .ik import ArmIK
-from .task import CONTROL_HZ, CUBE_HALF, TABLE_TOP, TCP_SITE, LeggedPickPlace
+from .task import CONTROL_HZ, CUBE_HALF, LIFTED, TABLE_TOP, TCP_SITE, LeggedPickPlace
 
 DT = 1.0 / CONTROL_HZ
 HOVER = 0.10  # TCP height above the grasp height before descending (m)
@@ -27,10 +32,17 @@ GAIN, YAW_GAIN = 2.0, 2.0  # base proportional gains (1/s)
 MAX_SPEED, MAX_YAW_RATE = 0.5, 0.8  # m/s, rad/s
 MAX_ACCEL, MAX_YAW_ACCEL = 1.0, 2.0  # m/s^2, rad/s^2
 CARRY_SPEED, CARRY_ACCEL = 0.4, 0.5  # gentler while the cube is held: at 0.5 m/s and 1 m/s^2 it slipped out once in 50
+ATTEMPTS = 3
 
 
 def wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def face_yaw(quat_wxyz: np.ndarray) -> float:
+    """The yaw of an upright cube folded into [-pi/4, pi/4): a cube looks the same every pi/2."""
+    w, _, _, z = quat_wxyz
+    return float((2 * np.arctan2(z, w) + np.pi / 4) % (np.pi / 2) - np.pi / 4)
 
 
 def smoothstep(s: float) -> float:
@@ -51,6 +63,7 @@ class Expert:
         model = task.sim.model._model
         self.ik = ArmIK(model, TCP_SITE, task.arm_qpos_addr, task.arm_dof_addr, task.arm_joint_range)
         self.ik_error = 0.0  # largest IK residual of the episode, for diagnostics
+        self.attempts = 0  # how many times the script started, for diagnostics
 
     def commands(self) -> Iterator[np.ndarray]:
         """(14,) project actions until the script ends; each reads the simulation as it is when requested."""
@@ -58,7 +71,12 @@ class Expert:
         self._grip = 1.0
         self._base = np.zeros(3)
         self.ik_error = 0.0
-        yield from self._run()
+        self.attempts = 0
+        for _ in range(ATTEMPTS):
+            self.attempts += 1
+            if (yield from self._attempt()):
+                return
+            yield from self._let_go()
 
     # ── building blocks ─────────────────────────────────────────────────────
 
@@ -134,11 +152,21 @@ class Expert:
 
     # ── the script ──────────────────────────────────────────────────────────
 
-    def _run(self) -> Iterator[np.ndarray]:
+    def _held(self) -> bool:
+        return self.task.touches_cube() and self.task.cube_pose()[2] > TABLE_TOP + CUBE_HALF + LIFTED
+
+    def _let_go(self) -> Iterator[np.ndarray]:
+        """Open the gripper and raise the TCP 10 cm, braking the base: the start of a new attempt."""
+        yield from self._segment(0.3, grip=1.0)
+        up = self._tcp() + [0.0, 0.0, HOVER]
+        yield from self._segment(0.6, arm=self._solve(up, 0.0))
+
+    def _attempt(self) -> Iterator[np.ndarray]:
+        """One pass of the script from the cube's pose now; returns whether the cube ended on the target."""
         task = self.task
         layout = task.layout
-        cube_x, cube_y, cube_yaw = layout.cube
-        yaw = wrap(cube_yaw)  # closing direction: the cube face nearest to the robot's heading (|yaw| <= pi/4)
+        cube_x, cube_y, _ = task.cube_pose()[:3]
+        yaw = face_yaw(task.cube_pose()[3:])  # closing direction: the cube face nearest to the robot's heading
         dock = np.array([cube_x - layout.dock, cube_y, 0.0])
         predock = dock - np.array([PREDOCK, 0.0, 0.0])
         grasp = np.array([cube_x, cube_y, TABLE_TOP + GRASP_HEIGHT])
@@ -149,7 +177,7 @@ class Expert:
         yield from self._drive(predock, tolerance=0.03)
         yield from self._drive(dock)
 
-        cube = task.cube_pose()[:3]  # the true pose now; the layout is where it started
+        cube = task.cube_pose()[:3]  # the true pose now; the plan is where it was
         grasp = np.array([cube[0], cube[1], TABLE_TOP + GRASP_HEIGHT])
         yield from self._segment(0.8, arm=self._solve(grasp + [0.0, 0.0, HOVER], yaw))
         yield from self._segment(0.8, arm=self._solve(grasp, yaw))
@@ -157,9 +185,14 @@ class Expert:
         yield from self._segment(0.4, grip=0.0)
         yield from self._segment(0.4)
         yield from self._segment(0.8, arm=self._solve(grasp + [0.0, 0.0, LIFT], yaw))
+        if not self._held():
+            return False
 
-        carry = dock + np.array([0.0, layout.target[1] - cube_y, 0.0])
-        yield from self._drive(carry, max_speed=CARRY_SPEED, max_accel=CARRY_ACCEL)
+        carry = dock + np.array([0.0, layout.target[1] - cube[1], 0.0])
+        for command in self._drive(carry, max_speed=CARRY_SPEED, max_accel=CARRY_ACCEL):
+            if not self._held():
+                return False
+            yield command
 
         # Place where the held cube, not the TCP, lands on the target, 1 cm below its resting height.
         offset = self._tcp() - task.cube_pose()[:3]
@@ -170,3 +203,4 @@ class Expert:
         yield from self._segment(0.3)
         yield from self._segment(0.6, arm=self._solve(place + [0.0, 0.0, LIFT], yaw))
         yield from self._segment(0.3)
+        return bool(task.stage_conditions()[-1])

@@ -135,6 +135,11 @@ class LeggedPickPlaceEnv(gym.Env):
         info = {"is_success": success, "stages_reached": reached}
         return self._observation(), self._monitor.fraction, success, False, info
 
+    @property
+    def sim_task(self) -> LeggedPickPlace:
+        """The simulation itself, for privileged controllers (the expert); policies get observations only."""
+        return self._task
+
     def episode_record(self) -> dict:
         """The current episode's measures (`measures.EpisodeMonitor.record`) and perturbation."""
         return {

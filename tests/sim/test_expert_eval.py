@@ -1,0 +1,53 @@
+"""The replanning expert under the robustness perturbations, evaluated like a policy (the tables' ceiling row)."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lerobot_decowam.sim.legged.expert_eval import main
+from lerobot_decowam.sim.legged.progress import main as progress_main
+
+SEED = 1000
+
+
+def expert_eval(output, *env_args):
+    assert main(["--output", str(output), "--episodes", "1", "--seed", str(SEED), *env_args]) == 0
+    info = json.loads((output / "eval_info.json").read_text())
+    record = json.loads((output / "episodes" / f"seed_{SEED:06d}.json").read_text())
+    return info, record
+
+
+def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube(tmp_path, capsys):
+    task = "--env.task=PickPlaceShort-v0 --env.episode_length=450".split()
+    _, nominal = expert_eval(tmp_path / "nominal", *task)
+    assert nominal["success"] and nominal["docked"] and nominal["coordinated"]
+
+    # Pushed 10 cm while it lifts the cube: the grasp fails, it lets go, docks again and succeeds later.
+    push = ["--env.perturbation.kind=base", "--env.perturbation.stage=grasp"]
+    info, pushed = expert_eval(tmp_path / "pushed", *task, *push)
+    assert info["per_task"][0]["metrics"]["successes"] == [True]
+    assert pushed["perturbation"]["applied_at_s"] == pytest.approx(pushed["stage_times_s"]["grasp"] + 0.5, abs=0.04)
+    assert pushed["completion_time_s"] > nominal["completion_time_s"] + 3
+
+    # The cube taken from the gripper during the carry: it picks it up again where it was put back.
+    _, knocked = expert_eval(tmp_path / "knocked", *task, "--env.perturbation.kind=cube")
+    assert knocked["success"] and knocked["perturbation"]["applied_at_s"] > knocked["stage_times_s"]["transport"]
+    assert knocked["completion_time_s"] > nominal["completion_time_s"] + 3
+
+    out = tmp_path / "tables"
+    evals = [f"--eval=expert={tmp_path / name / 'eval_info.json'}" for name in ("nominal", "pushed", "knocked")]
+    assert progress_main([*evals, "--output", str(out)]) == 0
+    tables = json.loads((out / "measures.json").read_text())
+    assert tables["table_vii_b"]["expert"] == {"BD-SR": 100.0, "WBCM-SR": 100.0, "BDP-SR": 100.0, "AR-SR": 100.0}
+    assert tables["episodes"]["expert"] == {"none": 1, "base": 1, "cube": 1}
+    capsys.readouterr()
+
+
+def test_env_options_are_checked_as_lerobot_eval_checks_them(tmp_path, capsys):
+    assert main(["--output", str(tmp_path), "--env.perturbation.kind=push"]) == 2
+    assert "perturbation kind must be one of" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--output", str(tmp_path), "--policy.path=x"])
+    assert "env options are given as --env.NAME=VALUE" in capsys.readouterr().err
