@@ -24,8 +24,9 @@ Encoder = Callable[[list[str]], tuple[torch.Tensor, torch.Tensor]]
 
 def encoder_name(config) -> str:
     """A stable name for the text encoder a config uses, recorded with precomputed contexts."""
-    if config.text_encoder_kind == "tiny":
-        return f"decowam-tiny-umt5-bytes/max_len={config.tokenizer_max_len}"
+    if config.text_encoder_kind in ("tiny", "random"):
+        width = "" if config.text_encoder_kind == "tiny" else f"-{config.video_dit_config['text_dim']}"
+        return f"decowam-{config.text_encoder_kind}{width}-umt5-bytes/max_len={config.tokenizer_max_len}"
     return f"{config.text_encoder_model_id}/max_len={config.tokenizer_max_len}"
 
 
@@ -117,7 +118,8 @@ def encode_tasks(tasks: Sequence[str], preset: str = "tiny") -> tuple[TaskEmbedd
 
     config = DecowamConfig(preset=preset, device="cpu")
     dtype = torch.float32
-    text_encoder = build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, "cpu")
+    text_dim = int(config.video_dit_config["text_dim"])
+    text_encoder = build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, "cpu", text_dim)
     tokenizer = build_tokenizer(config.text_encoder_kind, config.tokenizer_model_id, config.tokenizer_max_len)
     tasks = list(dict.fromkeys(str(t) for t in tasks))
     prompts = [config.prompt_template.format(task=t) for t in tasks]

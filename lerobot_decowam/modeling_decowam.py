@@ -70,7 +70,13 @@ class DecowamPolicy(FastWAMPolicy):
             self._pin_vae(config)
         vae = build_vae(config.vae_kind, config.vae_model_id, dtype, device)
         text_encoder = (
-            build_text_encoder(config.text_encoder_kind, config.text_encoder_model_id, dtype, device)
+            build_text_encoder(
+                config.text_encoder_kind,
+                config.text_encoder_model_id,
+                dtype,
+                device,
+                text_dim=int(config.video_dit_config["text_dim"]),
+            )
             if config.load_text_encoder
             else None
         )

@@ -5,23 +5,10 @@ from __future__ import annotations
 import torch
 from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
 
+from .backbone.frozen_parts import WAN22_VAE_ARCHITECTURE
 from .configuration_decowam import DecowamConfig
 from .paths import DecowamPaths
 
-# Wan2.2-TI2V-5B VAE architecture (diffusers `AutoencoderKLWan`, vae/config.json of the 5B repo).
-WAN22_VAE_ARCHITECTURE = {
-    "base_dim": 160,
-    "decoder_base_dim": 256,
-    "z_dim": 48,
-    "dim_mult": [1, 2, 4, 4],
-    "num_res_blocks": 2,
-    "temperal_downsample": [False, True, True],
-    "is_residual": True,
-    "in_channels": 12,
-    "out_channels": 12,
-    "patch_size": 2,
-    "scale_factor_spatial": 16,
-}
 TINY_VAE_ARCHITECTURE = {
     **WAN22_VAE_ARCHITECTURE,
     "base_dim": 16,
@@ -56,7 +43,7 @@ def parameter_table(preset: str = "paper", **config_overrides) -> dict[str, floa
         proprio = (
             0 if config.proprio_dim is None else (config.proprio_dim + 1) * int(config.video_dit_config["text_dim"])
         )
-        vae_arch = WAN22_VAE_ARCHITECTURE if config.vae_kind == "pretrained" else TINY_VAE_ARCHITECTURE
+        vae_arch = TINY_VAE_ARCHITECTURE if config.vae_kind == "tiny" else WAN22_VAE_ARCHITECTURE
         vae = _count(AutoencoderKLWan(**vae_arch))
         paths = DecowamPaths(
             config,

@@ -3,6 +3,9 @@
 FastWAM keeps these out of `model.safetensors`: they are rebuilt at every load.
 The `tiny` parts are therefore seeded, so every build (training, reload,
 evaluation) yields bit-identical weights without any file or network access.
+The `random` parts have the pretrained parts' shapes (Wan2.2-TI2V-5B's VAE, task
+contexts as wide as UMT5-XXL's) with seeded random weights: they cost what the
+real ones cost, for benchmarks at full size without downloads.
 """
 
 from __future__ import annotations
@@ -18,6 +21,22 @@ from lerobot.policies.fastwam.wan.components import WanTextEncoder
 
 TINY_SEED = 20260605
 TINY_TEXT_DIM = 64
+KINDS = ("tiny", "random", "pretrained")
+
+# Wan2.2-TI2V-5B VAE architecture (diffusers `AutoencoderKLWan`, vae/config.json of the 5B repo).
+WAN22_VAE_ARCHITECTURE = {
+    "base_dim": 160,
+    "decoder_base_dim": 256,
+    "z_dim": 48,
+    "dim_mult": [1, 2, 4, 4],
+    "num_res_blocks": 2,
+    "temperal_downsample": [False, True, True],
+    "is_residual": True,
+    "in_channels": 12,
+    "out_channels": 12,
+    "patch_size": 2,
+    "scale_factor_spatial": 16,
+}
 
 
 class ByteTokenizer:
@@ -79,6 +98,36 @@ def build_tiny_vae(dtype: torch.dtype, device: str) -> WanVideoVAE38:
     return WanVideoVAE38(dtype=dtype, device=device, pretrained=_seeded(build))
 
 
+def build_random_vae(dtype: torch.dtype, device: str) -> WanVideoVAE38:
+    """Wan2.2-TI2V-5B's VAE architecture with seeded random weights (identity latent normalization)."""
+    from diffusers import AutoencoderKLWan
+
+    def build():
+        return AutoencoderKLWan(**WAN22_VAE_ARCHITECTURE, latents_mean=[0.0] * 48, latents_std=[1.0] * 48)
+
+    return WanVideoVAE38(dtype=dtype, device=device, pretrained=_seeded(build))
+
+
+def build_random_text_encoder(text_dim: int, dtype: torch.dtype, device: str) -> WanTextEncoder:
+    """Random task contexts `text_dim` wide (UMT5-XXL's 4096 at `paper`): one UMT5 layer over byte ids."""
+    from transformers import UMT5Config, UMT5EncoderModel
+
+    def build():
+        config = UMT5Config(
+            vocab_size=ByteTokenizer.vocab_size,
+            d_model=text_dim,
+            d_kv=64,
+            d_ff=256,
+            num_layers=1,
+            num_heads=4,
+            relative_attention_num_buckets=16,
+            dropout_rate=0.0,
+        )
+        return UMT5EncoderModel(config).eval()
+
+    return WanTextEncoder(dtype=dtype, device=device, pretrained=_seeded(build))
+
+
 def build_tiny_text_encoder(dtype: torch.dtype, device: str) -> WanTextEncoder:
     """A 2-layer UMT5 encoder (d_model 64) over `ByteTokenizer` ids."""
     from transformers import UMT5Config, UMT5EncoderModel
@@ -103,13 +152,15 @@ def build_vae(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanV
     """The frozen VAE: `tiny`, or `pretrained` from `model_id` (a Hub id or a local copy with a `vae/` folder)."""
     if kind == "tiny":
         return build_tiny_vae(dtype, device)
+    if kind == "random":
+        return build_random_vae(dtype, device)
     if kind == "pretrained":
         from diffusers import AutoencoderKLWan
 
         # LeRobot's `load_pretrained_wan_vae` always reads the Hub repo; this also accepts a local copy.
         vae = AutoencoderKLWan.from_pretrained(model_id, subfolder="vae", torch_dtype=dtype)
         return WanVideoVAE38(dtype=dtype, device=device, pretrained=vae)
-    raise ValueError(f"Unknown `vae_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
+    raise ValueError(f"Unknown `vae_kind` {kind!r}; expected one of {KINDS}.")
 
 
 def vae_weights_sha256(model_id: str) -> str:
@@ -136,17 +187,20 @@ def vae_weights_sha256(model_id: str) -> str:
     return hashlib.sha256(listing.encode()).hexdigest()
 
 
-def build_text_encoder(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanTextEncoder:
+def build_text_encoder(kind: str, model_id: str, dtype: torch.dtype, device: str, text_dim: int) -> WanTextEncoder:
+    """The frozen text encoder; `text_dim` is the width the backbone reads (`random` builds it that wide)."""
     if kind == "tiny":
         return build_tiny_text_encoder(dtype, device)
+    if kind == "random":
+        return build_random_text_encoder(text_dim, dtype, device)
     if kind == "pretrained":
         return load_pretrained_wan_text_encoder(model_id=model_id, torch_dtype=dtype, device=device)
-    raise ValueError(f"Unknown `text_encoder_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
+    raise ValueError(f"Unknown `text_encoder_kind` {kind!r}; expected one of {KINDS}.")
 
 
 def build_tokenizer(kind: str, model_id: str, max_len: int):
-    if kind == "tiny":
+    if kind in ("tiny", "random"):
         return ByteTokenizer(seq_len=max_len)
     if kind == "pretrained":
         return build_wan_tokenizer(model_id=model_id, tokenizer_max_len=max_len)
-    raise ValueError(f"Unknown `text_encoder_kind` {kind!r}; expected 'tiny' or 'pretrained'.")
+    raise ValueError(f"Unknown `text_encoder_kind` {kind!r}; expected one of {KINDS}.")

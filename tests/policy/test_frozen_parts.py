@@ -9,6 +9,8 @@ import torch
 
 from lerobot_decowam.backbone.frozen_parts import (
     ByteTokenizer,
+    build_random_text_encoder,
+    build_random_vae,
     build_text_encoder,
     build_tiny_text_encoder,
     build_tiny_vae,
@@ -40,6 +42,23 @@ def test_tiny_vae_has_wan22_latent_shape_and_causal_first_frame():
     torch.testing.assert_close(vae.encode(video[:, :, :1]), latents[:, :, :1], atol=1e-5, rtol=1e-5)
 
 
+def test_random_parts_have_the_pretrained_shapes_without_a_download():
+    """`random` builds Wan2.2-5B's VAE (counted on the meta device) and task contexts UMT5-XXL wide."""
+    from lerobot_decowam.params import parameter_table
+
+    with torch.device("meta"):
+        vae = build_random_vae(torch.bfloat16, "meta")
+    assert vae.z_dim == 48
+    assert sum(p.numel() for p in vae.parameters()) / 1e6 == pytest.approx(parameter_table("paper")["vae_m"], abs=1e-6)
+    text = build_random_text_encoder(4096, torch.float32, "cpu")
+    ids, mask = ByteTokenizer(seq_len=16)(["pick up the box", "put it down"], return_mask=True)
+    contexts = text(ids, mask)
+    assert contexts.shape == (2, 16, 4096) and torch.isfinite(contexts).all()
+    assert not torch.allclose(contexts[0], contexts[1])  # the task reaches the context
+    again = build_text_encoder("random", "unused", torch.float32, "cpu", text_dim=4096)(ids, mask)
+    torch.testing.assert_close(again, contexts)  # seeded, like the tiny parts
+
+
 def test_byte_tokenizer_pads_truncates_and_masks():
     ids, mask = ByteTokenizer(seq_len=6)(["ab", "abcdefgh"], return_mask=True)
     assert ids.tolist() == [[ord("a") + 2, ord("b") + 2, 1, 0, 0, 0], [ord(c) + 2 for c in "abcdef"]]
@@ -52,7 +71,7 @@ def test_paper_loaders_read_a_local_copy_in_the_hub_layout(tmp_path):
     tiny_text = build_tiny_text_encoder(torch.float32, "cpu")
     tiny_text.model.save_pretrained(tmp_path / "text_encoder")
     vae = build_vae("pretrained", str(tmp_path), torch.float32, "cpu")
-    text = build_text_encoder("pretrained", str(tmp_path), torch.float32, "cpu")
+    text = build_text_encoder("pretrained", str(tmp_path), torch.float32, "cpu", text_dim=64)
     for loaded, original in ((vae, tiny_vae), (text, tiny_text)):
         for key, value in original.state_dict().items():
             assert torch.equal(loaded.state_dict()[key], value), key
