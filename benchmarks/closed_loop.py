@@ -148,6 +148,20 @@ def evaluate(work: Path, name: str, episodes: int, task: str) -> Path:
     return info
 
 
+EXPERT = "privileged expert"
+
+
+def evaluate_expert(work: Path, episodes: int, task: str) -> Path:
+    """The replanning expert on the same seeds (`expert_eval`): the ceiling row."""
+    out = work / "expert_eval"
+    info = out / "eval_info.json"
+    if not info.is_file():
+        command = [sys.executable, "-m", "lerobot_decowam.sim.legged.expert_eval", f"--output={out}",
+                   f"--episodes={episodes}", f"--seed={EVAL_SEED}", f"--env.task={task}"]  # fmt: skip
+        run(command, work / "expert_eval.log")
+    return info
+
+
 LOG_FIELD = re.compile(r"(\w+):(-?[\d.]+(?:e[-+]?\d+)?)")
 
 
@@ -319,6 +333,10 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
         f"| always the mean action | | | {first['a_mse_mean_action'][-1]:.3f} | "
         f"{first['a_mse_executed_mean_action'][-1]:.3f} |" + " |" * len(STAGES) + " | |",
     ]  # fmt: skip
+    if EXPERT in rates["rates"]:  # the ceiling: it reads the true state
+        seconds = completion.get(EXPERT, {}).get("completion_time_s")
+        lines.append(f"| {EXPERT} | | | | | " + " | ".join(f"{rates['rates'][EXPERT][s]:.0f}" for s in STAGES)
+                     + f" | {'' if seconds is None else f'{seconds:.1f}'} | |")  # fmt: skip
     for name in names:
         curve, row = curves[name], rates["rates"][name]
         videos = example_videos(work, name, prefix)
@@ -384,6 +402,7 @@ def main() -> None:
     seconds = {name: train(args.work, data, name) for name in names}
     for name in names:
         evaluate(args.work, name, args.episodes, args.task)
+    expert = evaluate_expert(args.work, args.episodes, args.task)
     # The tables cover every model this work folder has finished, so one family can be rerun alone.
     done = [name for name in MODELS if (args.work / f"{name}_eval" / "eval_info.json").is_file()]
     saved = args.work / "learning_curves.json"
@@ -396,6 +415,7 @@ def main() -> None:
         plot_curves(args.work, name, curves[name])
     progress = [sys.executable, "-m", "lerobot_decowam.sim.legged.progress", "--output", str(args.work)]
     evals = [f"--eval={name}={args.work / f'{name}_eval' / 'eval_info.json'}" for name in done]
+    evals.append(f"--eval={EXPERT}={expert}")
     run([*progress, *evals], args.work / "progress.log")
     timing = args.work / "train_seconds.json"
     timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))
