@@ -26,8 +26,6 @@ from .expert import Expert
 from .gym_env import LeggedPickPlaceEnv
 from .task import CONTROL_HZ
 
-RENDERED = 16  # the expert never looks at the cameras: render them as small as the env allows
-
 
 def at_policy_rate(commands: Iterator[np.ndarray], substeps: int) -> Iterator[np.ndarray]:
     """One command per policy step; the expert still advances every control step (its plan counts them)."""
@@ -54,7 +52,8 @@ def run_episode(env: LeggedPickPlaceEnv, seed: int, episode_length: int) -> tupl
 
 def evaluate(cfg: ArmdogSimEnv, episodes: int, seed: int, output: Path) -> dict:
     """Run the expert on seeds `seed` + i; write and return the `eval_info.json`."""
-    kwargs = {**cfg.gym_kwargs, "episode_records": str(output / "episodes")}
+    # The expert never looks at the cameras: they are not rendered.
+    kwargs = {**cfg.gym_kwargs, "episode_records": str(output / "episodes"), "render_cameras": False}
     episode_length = kwargs.pop("max_episode_steps")
     env = LeggedPickPlaceEnv(TASKS[cfg.task], **kwargs)
     sums, maxima, successes = [], [], []
@@ -86,8 +85,6 @@ def main(argv: list[str] | None = None) -> int:
     if unknown:
         parser.error(f"unknown arguments {unknown}; env options are given as --env.NAME=VALUE.")
     env_args = [f"--{item[len('--env.') :]}" for item in rest]
-    if not any(item.startswith(("--observation_height", "--observation_width")) for item in env_args):
-        env_args += [f"--observation_height={RENDERED}", f"--observation_width={RENDERED}"]
     try:
         cfg = draccus.parse(ArmdogSimEnv, args=env_args)
     except (draccus.utils.ParsingError, draccus.utils.DecodingError) as exc:

@@ -53,6 +53,7 @@ class LeggedPickPlaceEnv(gym.Env):
         measures: dict | None = None,
         perturbation: dict | None = None,
         episode_records: str | None = None,
+        render_cameras: bool = True,
     ):
         if render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}.")
@@ -61,7 +62,8 @@ class LeggedPickPlaceEnv(gym.Env):
         self.task_description = INSTRUCTION
         self.task = variant
         self._size = (int(observation_height), int(observation_width))
-        self._task = LeggedPickPlace(variant, camera_size=self._size)
+        # Without rendering (a privileged controller that never looks) the cameras give black frames.
+        self._task = LeggedPickPlace(variant, camera_size=self._size if render_cameras else None)
         self._substeps = CONTROL_HZ // POLICY_HZ
         image = spaces.Box(0, 255, shape=(*self._size, 3), dtype=np.uint8)
         self.observation_space = spaces.Dict(
@@ -84,9 +86,14 @@ class LeggedPickPlaceEnv(gym.Env):
         self._seed: int | None = None
         self._unrecorded = False
 
+    def _camera(self, name: str) -> np.ndarray:
+        if self._task.camera_size is None:
+            return np.zeros((*self._size, 3), dtype=np.uint8)
+        return self._task.camera_image(name)
+
     def _observation(self) -> dict[str, Any]:
         obs = {
-            "pixels": {name: self._task.camera_image(name) for name in CAMERAS},
+            "pixels": {name: self._camera(name) for name in CAMERAS},
             "agent_pos": self._task.state(),
         }
         self._last = obs
@@ -163,7 +170,7 @@ class LeggedPickPlaceEnv(gym.Env):
     def render(self) -> np.ndarray:
         """The latest head camera image, (H, W, 3) uint8."""
         if self._last is None:
-            return self._task.camera_image("head")
+            return self._camera("head")
         return self._last["pixels"]["head"]
 
     def close(self) -> None:
