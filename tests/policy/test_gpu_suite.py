@@ -7,6 +7,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+from lerobot_decowam.params import parameter_table
+
 SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "gpu_suite.py"
 
 
@@ -24,6 +28,8 @@ def test_gpu_suite_runs_at_tiny_on_cpu_and_writes_every_figure(tmp_path):
     assert inference["batch2_throughput_over_loop"] > 0
     stage2, stage1 = sections["stage2_training"]["result"], sections["stage1_training"]["result"]
     assert stage2["batch"] == stage1["batch"] == 2 and stage2["step_s"] > 0
-    # Stage 2 trains the paths alone: far fewer parameters than Stage 1's whole backbone.
-    assert 0 < stage2["trainable_m"] < stage1["trainable_m"]
+    # Stage 2 trains the four paths alone, Stage 1 FastWAM's trainable backbone: the parameter table's counts.
+    table = parameter_table("tiny")
+    assert stage2["trainable_m"] == pytest.approx(table["decowam_trainable_m"], abs=1e-6)
+    assert stage1["trainable_m"] == pytest.approx(table["fastwam_trainable_m"], abs=1e-6)
     assert "## inference" in (tmp_path / "results.md").read_text()
