@@ -108,17 +108,17 @@ def build_random_vae(dtype: torch.dtype, device: str) -> WanVideoVAE38:
     return WanVideoVAE38(dtype=dtype, device=device, pretrained=_seeded(build))
 
 
-def build_random_text_encoder(text_dim: int, dtype: torch.dtype, device: str) -> WanTextEncoder:
-    """Random task contexts `text_dim` wide (UMT5-XXL's 4096 at `paper`): one UMT5 layer over byte ids."""
+def _byte_umt5(d_model: int, d_kv: int, d_ff: int, num_layers: int, dtype: torch.dtype, device: str) -> WanTextEncoder:
+    """A seeded UMT5 encoder over `ByteTokenizer` ids (4 heads, 16 relative-position buckets)."""
     from transformers import UMT5Config, UMT5EncoderModel
 
     def build():
         config = UMT5Config(
             vocab_size=ByteTokenizer.vocab_size,
-            d_model=text_dim,
-            d_kv=64,
-            d_ff=256,
-            num_layers=1,
+            d_model=d_model,
+            d_kv=d_kv,
+            d_ff=d_ff,
+            num_layers=num_layers,
             num_heads=4,
             relative_attention_num_buckets=16,
             dropout_rate=0.0,
@@ -126,26 +126,16 @@ def build_random_text_encoder(text_dim: int, dtype: torch.dtype, device: str) ->
         return UMT5EncoderModel(config).eval()
 
     return WanTextEncoder(dtype=dtype, device=device, pretrained=_seeded(build))
+
+
+def build_random_text_encoder(text_dim: int, dtype: torch.dtype, device: str) -> WanTextEncoder:
+    """Random task contexts `text_dim` wide (UMT5-XXL's 4096 at `paper`): one UMT5 layer over byte ids."""
+    return _byte_umt5(text_dim, d_kv=64, d_ff=256, num_layers=1, dtype=dtype, device=device)
 
 
 def build_tiny_text_encoder(dtype: torch.dtype, device: str) -> WanTextEncoder:
     """A 2-layer UMT5 encoder (d_model 64) over `ByteTokenizer` ids."""
-    from transformers import UMT5Config, UMT5EncoderModel
-
-    def build():
-        config = UMT5Config(
-            vocab_size=ByteTokenizer.vocab_size,
-            d_model=TINY_TEXT_DIM,
-            d_kv=16,
-            d_ff=128,
-            num_layers=2,
-            num_heads=4,
-            relative_attention_num_buckets=16,
-            dropout_rate=0.0,
-        )
-        return UMT5EncoderModel(config).eval()
-
-    return WanTextEncoder(dtype=dtype, device=device, pretrained=_seeded(build))
+    return _byte_umt5(TINY_TEXT_DIM, d_kv=16, d_ff=128, num_layers=2, dtype=dtype, device=device)
 
 
 def build_vae(kind: str, model_id: str, dtype: torch.dtype, device: str) -> WanVideoVAE38:
