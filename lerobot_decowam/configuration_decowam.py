@@ -10,6 +10,7 @@ from typing import Any
 
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
 from lerobot.policies.fastwam.configuration_fastwam import WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID, FastWAMConfig
+from lerobot.policies.rtc.configuration_rtc import RTCConfig
 from lerobot.utils.constants import OBS_STATE
 
 from .cameras import is_camera_key
@@ -108,6 +109,13 @@ class DecowamConfig(FastWAMConfig):
     # `lerobot-eval` then writes the imagined future beside each rollout (`pred_episode_*.mp4`); acting
     # also denoises the video tokens, at their cost, with unchanged actions.
     save_predicted_video: bool = False
+    # Real-time chunking (`lerobot-rollout --inference.type=rtc` sets it): each new chunk is guided
+    # toward the previous chunk's actions that are still executing (`action_guidance.py`).
+    rtc_config: RTCConfig | None = None
+    # Compile each denoising step of the action sampler with `torch.compile` (at the first chunk).
+    compile_sampler: bool = False
+    compile_backend: str = "inductor"
+    compile_mode: str = "default"
 
     # Stage-2 path switches (the paper's ablation rows).
     use_adapters: bool = True

@@ -10,9 +10,11 @@ import torch
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.fastwam.modeling_fastwam import FastWAMPolicy, _dtype_from_name, batch_device
 from lerobot.policies.fastwam.wan import ActionDiT, MoT, WanVideoDiT
+from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.utils.constants import OBS_STATE
 from torch import Tensor
 
+from .action_guidance import ChunkGuidance
 from .backbone.frozen_parts import build_text_encoder, build_tokenizer, build_vae, vae_weights_sha256
 from .backbone.latent_cache import LatentCache
 from .backbone.reference import (
@@ -52,6 +54,9 @@ class DecowamPolicy(FastWAMPolicy):
         self.prompt_contexts = PromptContexts(config.prompt_template, encoder, table)
         self.latent_cache = LatentCache(config.latent_cache, config) if config.latent_cache else None
         self.last_predicted_latents: Tensor | None = None  # read by `lerobot-eval` (see `imagined_video`)
+        self.init_rtc_processor()
+        if config.compile_sampler:
+            self.model.compile_action_step(config.compile_backend, config.compile_mode)
 
     # ---- construction -------------------------------------------------------------------------
 
@@ -264,14 +269,44 @@ class DecowamPolicy(FastWAMPolicy):
             "rand_device": self.config.rand_device,
         }
 
+    # ---- real-time chunking (LeRobot's `lerobot-rollout --inference.type=rtc`) ----------------------
+
+    def supports_rtc(self) -> bool:
+        return True
+
+    def init_rtc_processor(self) -> None:
+        """Build the RTC processor from `config.rtc_config` (`lerobot-rollout` sets it, then calls this)."""
+        rtc = self.config.rtc_config
+        self.rtc_processor = RTCProcessor(rtc) if rtc is not None and rtc.enabled else None
+
+    def _chunk_guidance(
+        self, prev_chunk_left_over: Tensor | None, inference_delay: int | None, execution_horizon: int | None
+    ) -> ChunkGuidance | None:
+        if prev_chunk_left_over is None or self.rtc_processor is None:
+            return None  # the first chunk, or RTC off: nothing to continue
+        return ChunkGuidance(self.rtc_processor, prev_chunk_left_over, inference_delay or 0, execution_horizon)
+
     # ---- inference ----------------------------------------------------------------------------
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], **_: Any) -> Tensor:
-        """Batched action chunk `[B, action_horizon, action_dim]` (normalized units), causal in (x0, s0, task)."""
+    def predict_action_chunk(
+        self,
+        batch: dict[str, Tensor],
+        inference_delay: int | None = None,
+        prev_chunk_left_over: Tensor | None = None,
+        execution_horizon: int | None = None,
+        **_: Any,
+    ) -> Tensor:
+        """Batched action chunk `[B, action_horizon, action_dim]` (normalized units), causal in (x0, s0, task).
+
+        With RTC on (`config.rtc_config`), `prev_chunk_left_over` (`[T, A]` or `[B, T, A]`, this
+        method's own units) are the previous chunk's actions not yet executed, of which
+        `inference_delay` run while this chunk is computed; the new chunk continues them.
+        """
         self.eval()
         image, context, mask, state = self._deployment_inputs(batch)
-        actions = self.model.sample_actions(image, context, mask, state, **self._sampling_kwargs())
+        guidance = self._chunk_guidance(prev_chunk_left_over, inference_delay, execution_horizon)
+        actions = self.model.sample_actions(image, context, mask, state, guidance=guidance, **self._sampling_kwargs())
         return actions.to(device=batch_device(batch), dtype=torch.float32)
 
     @torch.no_grad()

@@ -16,6 +16,7 @@ from typing import Any
 import torch
 from lerobot.policies.fastwam.wan import FastWAM
 
+from .action_guidance import ChunkGuidance, plain_flow
 from .paths import Conditioning, DecowamPaths
 
 
@@ -37,6 +38,7 @@ class DecowamWorldModel(FastWAM):
         super().__init__(**fastwam_kwargs)
         self.paths = paths.to(self.device)
         self._cached_latents: torch.Tensor | None = None
+        self._action_step = self._action_flow  # `compile_action_step` replaces it
         if paths.adapters is not None:
             for index, layer in enumerate(self.mot.layers):
                 layer.register_forward_hook(partial(_adapt_video_tokens, paths.adapters, index), with_kwargs=True)
@@ -210,8 +212,12 @@ class DecowamWorldModel(FastWAM):
         sigma_shift: float | None = None,
         seed: int | None = None,
         rand_device: str = "cpu",
+        guidance: ChunkGuidance | None = None,
     ) -> torch.Tensor:
-        """Batched action chunk `[B, K, A]`: one cached pass over the first frame, then action-only steps."""
+        """Batched action chunk `[B, K, A]`: one cached pass over the first frame, then action-only steps.
+
+        With `guidance`, each step's action velocity is steered toward the previous chunk (RTC).
+        """
         first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
         batch = first_latents.shape[0]
         zeros = torch.zeros((batch,), dtype=first_latents.dtype, device=self.device)
@@ -227,20 +233,41 @@ class DecowamWorldModel(FastWAM):
         )
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
         timesteps, deltas = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
+        guided = plain_flow if guidance is None else guidance.flow
         for step_t, delta in zip(timesteps, deltas, strict=True):
-            action_state = self._action_state(actions, step_t.expand(batch), context, context_mask, cond)
-            tokens = self.mot.forward_action_with_video_cache(
-                action_tokens=action_state["tokens"],
-                action_freqs=action_state["freqs"],
-                action_t_mod=action_state["t_mod"],
-                action_context_payload={"context": action_state["context"], "mask": action_state["context_mask"]},
-                video_kv_cache=kv_cache,
-                attention_mask=attention_mask,
-                video_seq_len=video_seq_len,
-            )
-            flow = self.action_expert.post_dit(tokens, action_state)
+
+            def velocity(x: torch.Tensor, step_t: torch.Tensor = step_t) -> torch.Tensor:
+                timestep = step_t.expand(batch)
+                return self._action_step(
+                    x, timestep, context, context_mask, cond, kv_cache, attention_mask, video_seq_len
+                )
+
+            flow = guided(velocity, actions, self._sigma(self.infer_action_scheduler, step_t))
             actions = self.infer_action_scheduler.step(flow, delta, actions)
         return actions.float()
+
+    def _action_flow(self, actions, timestep, context, context_mask, cond, kv_cache, attention_mask, video_seq_len):
+        """The action velocity `[B, K, A]` of one cached step: the part of `sample_actions` run every step."""
+        action_state = self._action_state(actions, timestep, context, context_mask, cond)
+        tokens = self.mot.forward_action_with_video_cache(
+            action_tokens=action_state["tokens"],
+            action_freqs=action_state["freqs"],
+            action_t_mod=action_state["t_mod"],
+            action_context_payload={"context": action_state["context"], "mask": action_state["context_mask"]},
+            video_kv_cache=kv_cache,
+            attention_mask=attention_mask,
+            video_seq_len=video_seq_len,
+        )
+        return self.action_expert.post_dit(tokens, action_state)
+
+    def compile_action_step(self, backend: str = "inductor", mode: str = "default") -> None:
+        """Run each denoising step of `sample_actions` through `torch.compile` (compiled at its first call)."""
+        self._action_step = torch.compile(self._action_flow, backend=backend, mode=mode, dynamic=False)
+
+    @staticmethod
+    def _sigma(scheduler, timestep: torch.Tensor) -> float:
+        """The noise level in [0, 1] of a scheduler timestep (FastWAM's timesteps are sigma x 1000)."""
+        return float(timestep) / float(scheduler.num_train_timesteps)
 
     @torch.no_grad()
     def sample_joint(
@@ -255,11 +282,13 @@ class DecowamWorldModel(FastWAM):
         sigma_shift: float | None = None,
         seed: int | None = None,
         rand_device: str = "cpu",
+        guidance: ChunkGuidance | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Batched joint sampling: `(frames [B, T, 3, H, W] in [0, 1], actions [B, K, A])`.
 
-        Action noise is drawn exactly as in `sample_actions`, so with the same seed both
-        samplers return the same actions (the action tokens see only the first frame).
+        Action noise is drawn exactly as in `sample_actions` and `guidance` steers the action
+        velocity the same way, so with the same seed both samplers return the same actions
+        (the action tokens see only the first frame).
         """
         first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
         batch, channels, _, height, width = first_latents.shape
@@ -271,11 +300,18 @@ class DecowamWorldModel(FastWAM):
         video[:, :, :1] = first_latents
         video_steps = self._schedule(self.infer_video_scheduler, num_inference_steps, sigma_shift, video.dtype)
         action_steps = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
+        guided = plain_flow if guidance is None else guidance.flow
         for t_video, d_video, t_action, d_action in zip(*video_steps, *action_steps, strict=True):
             video_state = self._video_state(video, t_video.expand(batch), context, context_mask, cond)
-            action_state = self._action_state(actions, t_action.expand(batch), context, context_mask, cond)
-            flow_video, flow_action = self._joint(video_state, action_state)
-            video = self.infer_video_scheduler.step(flow_video, d_video, video)
+            flows: dict[str, torch.Tensor] = {}
+
+            def velocity(x: torch.Tensor, t_action=t_action, video_state=video_state, flows=flows) -> torch.Tensor:
+                action_state = self._action_state(x, t_action.expand(batch), context, context_mask, cond)
+                flows["video"], action_flow = self._joint(video_state, action_state)
+                return action_flow
+
+            flow_action = guided(velocity, actions, self._sigma(self.infer_action_scheduler, t_action))
+            video = self.infer_video_scheduler.step(flows["video"], d_video, video)
             actions = self.infer_action_scheduler.step(flow_action, d_action, actions)
             video[:, :, :1] = first_latents
         frames = self.vae.decode(video).float()  # [B, 3, T, H, W] in [-1, 1]
