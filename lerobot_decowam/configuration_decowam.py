@@ -116,6 +116,9 @@ class DecowamConfig(FastWAMConfig):
     compile_sampler: bool = False
     compile_backend: str = "inductor"
     compile_mode: str = "default"
+    # Deployment rehearsal: `predict_action_chunk` returns no sooner than this many seconds after it
+    # was called, to drive a simulated robot at a larger model's latency (the paper's 1.3 s per chunk).
+    simulated_latency_s: float = 0.0
 
     # Stage-2 path switches (the paper's ablation rows).
     use_adapters: bool = True
@@ -244,6 +247,8 @@ class DecowamConfig(FastWAMConfig):
                 "tokens read the first frame's tokens, which must not attend to future frames, and the cached "
                 "action sampler prefills them alone."
             )
+        if self.simulated_latency_s < 0:
+            raise ValueError(f"`simulated_latency_s` must be >= 0 seconds, got {self.simulated_latency_s}.")
         if self.video_dit_config.get("action_conditioned", False):
             raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")
         self._validate_channel_roles()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import time
 from pathlib import Path
 from typing import Any
 
@@ -304,10 +305,14 @@ class DecowamPolicy(FastWAMPolicy):
         `inference_delay` run while this chunk is computed; the new chunk continues them.
         """
         self.eval()
+        started = time.perf_counter()
         image, context, mask, state = self._deployment_inputs(batch)
         guidance = self._chunk_guidance(prev_chunk_left_over, inference_delay, execution_horizon)
         actions = self.model.sample_actions(image, context, mask, state, guidance=guidance, **self._sampling_kwargs())
-        return actions.to(device=batch_device(batch), dtype=torch.float32)
+        actions = actions.to(device=batch_device(batch), dtype=torch.float32)
+        if (wait := self.config.simulated_latency_s - (time.perf_counter() - started)) > 0:
+            time.sleep(wait)
+        return actions
 
     @torch.no_grad()
     def predict_video(self, batch: dict[str, Tensor]) -> Tensor:

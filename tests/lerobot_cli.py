@@ -59,3 +59,13 @@ def lerobot_eval(checkpoint: Path, output: Path, *env_args: str, episodes: int =
          f"--output_dir={output}"],
         cwd=output.parent,
     )  # fmt: skip
+
+
+def lerobot_rollout(checkpoint: Path, cwd: Path, *args: str) -> str:
+    """Deploy `checkpoint` with LeRobot's `lerobot-rollout` (no sounds, no return to the initial pose)."""
+    rollout = str(Path(sys.executable).with_name("lerobot-rollout"))
+    return run(
+        [rollout, f"--policy.path={checkpoint}", "--device=cpu", "--play_sounds=false",
+         "--return_to_initial_position=false", *args],
+        cwd=cwd,
+    )  # fmt: skip

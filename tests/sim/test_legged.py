@@ -24,7 +24,7 @@ from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sa
 from lerobot_decowam.sim.legged.progress import STAGES, stages_reached
 from lerobot_decowam.sim.legged.progress import main as progress_main
 
-from ..lerobot_cli import ENV, lerobot_eval, lerobot_train
+from ..lerobot_cli import ENV, lerobot_eval, lerobot_rollout, lerobot_train
 from .scripted_policy import scripted_eval
 
 SEED = 7
@@ -275,9 +275,15 @@ print(json.dumps({"same": same, "velocity": obs["agent_pos"][7:10].tolist(), "sh
     assert out["reward"] == 0.0 and out["info"] == {"is_success": False, "stages_reached": 0} and not out["done"]
 
 
-def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted, tmp_path):
+@pytest.fixture(scope="module")
+def trained(converted, tmp_path_factory) -> tuple[Path, str]:
+    """A tiny DECOWAM trained two steps on the sim demonstrations: (checkpoint, training log)."""
     dataset, _ = converted
-    checkpoint, log = lerobot_train(dataset, REPO_ID, tmp_path / "train")
+    return lerobot_train(dataset, REPO_ID, tmp_path_factory.mktemp("legged_train") / "train")
+
+
+def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(trained, tmp_path):
+    checkpoint, log = trained
     assert "loss_action" in log
     # Two episodes at once: LeRobot's asynchronous vector env, whose worker processes only unpickle the config.
     lerobot_eval(
@@ -305,6 +311,26 @@ def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(converted
     with av.open(str(tmp_path / predicted)) as container:
         frames = [frame.to_ndarray(format="rgb24") for frame in container.decode(video=0)]
     assert len(frames) == 48 and frames[0].shape == (64, 128, 3)
+
+
+def test_lerobot_rollout_drives_the_simulated_robot_with_real_time_chunking(trained, tmp_path):
+    checkpoint, _ = trained
+    records = tmp_path / "records"
+    # Half speed (7.5 commands per wall-clock second) so a slow computer keeps up; the policy's 15 Hz holds
+    # in simulated time.
+    log = lerobot_rollout(
+        checkpoint, tmp_path, "--robot.type=armdog_sim", "--robot.task=PickPlaceShort-v0", "--robot.seed=11",
+        f"--robot.observation_height={SIZE[0]}", f"--robot.observation_width={SIZE[1]}", "--robot.time_scale=0.5",
+        f"--robot.episode_records={records}", "--fps=7.5", "--duration=4", "--inference.type=rtc",
+        "--inference.rtc.execution_horizon=8", f"--task={interface.INSTRUCTION}",
+    )  # fmt: skip
+    assert "RTC inference thread started" in log and "RTC inference error" not in log
+    record = json.loads((records / "seed_000011.json").read_text())
+    assert record["variant"] == "short" and record["time_scale"] == 0.5 and record["simulated_s"] > 0
+    commands = np.array(record["commands"])
+    # The robot executed the policy's chunks, not its initial hold: several commands, and ones that differ.
+    assert len(commands) >= 2 and np.abs(np.diff(commands[:, 1:], axis=0)).max() > 0
+    assert record["command_channels"][7:10] == ["base_vx.vel", "base_vy.vel", "base_wz.vel"]
 
 
 # The expert's commands, each held for one 15 Hz policy step (two control steps), as `lerobot-eval` steps the

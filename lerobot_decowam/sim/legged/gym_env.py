@@ -129,18 +129,30 @@ class LeggedPickPlaceEnv(gym.Env):
             self._task.place_cube(*cube)
 
     def step(self, action: np.ndarray):
+        info = self.advance(action, self._substeps)
+        return self._observation(), self._monitor.fraction, info["is_success"], False, info
+
+    def advance(self, action: np.ndarray, control_steps: int) -> dict[str, Any]:
+        """Hold `action` for `control_steps` steps at `CONTROL_HZ`, without rendering; returns `step`'s info.
+
+        `step` is `advance` for one policy period; the simulated robot (`robot/`) advances by the
+        wall-clock time elapsed instead.
+        """
         action = np.asarray(action, dtype=np.float64)
         if action.shape != (interface.DIM,):
             raise ValueError(f"action must have shape ({interface.DIM},), got {action.shape}.")
-        for _ in range(self._substeps):
+        reached = self._monitor.stages.reached
+        for _ in range(control_steps):
             self._perturb()
             self._task.apply(action)
             reached = self._update_monitor()
-        success = self._monitor.success
-        if success:
+        if self._monitor.success:
             self._write_record()
-        info = {"is_success": success, "stages_reached": reached}
-        return self._observation(), self._monitor.fraction, success, False, info
+        return {"is_success": self._monitor.success, "stages_reached": reached}
+
+    def observe(self) -> dict[str, Any]:
+        """The current observation (`observation_space`), rendered now."""
+        return self._observation()
 
     @property
     def sim_task(self) -> LeggedPickPlace:

@@ -17,6 +17,8 @@ import numpy as np
 
 DIM = 14
 CAMERAS = ("head", "wrist")  # the observation's cameras, in the order the dataset lists them
+CONTROL_HZ = 30  # the rate commands are applied at: two control steps per 15 Hz policy step
+INSTRUCTION = "pick up the red cube and put it on the green disk"
 ROBOSUITE_DIM = 10
 ARM = slice(0, 6)
 GRIPPER = 6

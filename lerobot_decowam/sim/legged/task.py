@@ -40,7 +40,7 @@ from .measures import MeasureOptions, in_reach
 from .progress import STAGES
 from .rendering import attach_context, render_rgb, render_rgbd
 
-CONTROL_HZ = 30  # two control steps per 15 Hz policy step; 20 physics steps of 1/600 s each
+CONTROL_HZ = interface.CONTROL_HZ  # 20 physics steps of 1/600 s each
 PHYSICS_DT = 1.0 / 600.0  # robosuite's default 1/500 s does not divide 1/30 s
 TABLE_SIZE = (0.8, 1.8, 0.05)  # depth (x), length (y), thickness; the layout ranges in `layout` assume it
 TARGET_RADIUS = 0.05
@@ -48,7 +48,7 @@ TARGET_RADIUS = 0.05
 LIFTED = 0.01
 DEFAULT_MEASURES = MeasureOptions()
 BASE_HEIGHT = 0.7  # height of the base body; fixed because the legs are frozen
-INSTRUCTION = "pick up the red cube and put it on the green disk"
+INSTRUCTION = interface.INSTRUCTION
 CAMERAS = interface.CAMERAS
 
 BASE_BODY = "leg0_body"
