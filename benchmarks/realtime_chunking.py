@@ -1,0 +1,211 @@
+"""Deployment on the simulated robot: synchronous execution, naive chunk switching and RTC under latency.
+
+    python benchmarks/realtime_chunking.py --checkpoint CKPT [--task PickPlaceNear-v0] [--seeds 10]
+        [--latencies measured,1.3] [--time-scale 0.25] [--seconds 20] [--work outputs/bench/rtc]
+
+Every run is LeRobot's `lerobot-rollout` on `--robot.type=armdog_sim` in real time, one process per
+seed (seeds from 1000, which no demonstration uses), with the checkpoint's chunks taking exactly
+the latency under test (`--policy.simulated_latency_s`; `measured` is the checkpoint's own median
+chunk latency on this computer). The world runs at `--time-scale` (simulated seconds per
+wall-clock second) so that simulation, rendering and inference fit a small computer; every
+latency below is in simulated seconds, which is what the robot experiences. Modes:
+
+- `sync`: `--inference.type=sync`; the robot holds its last command while each chunk is computed;
+- `naive`: `--inference.type=rtc` with the guidance weight at 1e-9: chunks computed ahead while the
+  previous one executes, then switched to as they arrive, past the actions the delay consumed;
+- `rtc`: the same with LeRobot's real-time chunking guidance toward the unexecuted actions.
+
+Both asynchronous modes start the next chunk when 40 of the 48 actions are left (replanning about
+every 8 actions, as `lerobot-eval` runs the checkpoint) and RTC blends over 32 actions. Writes
+`results.json`, `results.md` (success, stage progress, and the largest jump between consecutive
+commands of the arm joints and of the base velocity per episode: at chunk boundaries, since
+within a chunk commands change smoothly) and `commands.png` (commanded trajectories across
+boundaries) into `--work`, and the section of BENCHMARKS.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
+FIRST_SEED = 1000
+POLICY_HZ = 15
+MODES = {
+    "sync": ["--inference.type=sync"],
+    "naive": ["--inference.type=rtc", "--inference.queue_threshold=40", "--inference.rtc.execution_horizon=32",
+              "--inference.rtc.max_guidance_weight=1e-9"],
+    "rtc": ["--inference.type=rtc", "--inference.queue_threshold=40", "--inference.rtc.execution_horizon=32"],
+}  # fmt: skip
+ARM, BASE = slice(0, 6), slice(7, 10)  # command channels (the record's command rows start with the time)
+MARKERS = ("<!-- realtime-chunking:begin -->", "<!-- realtime-chunking:end -->")
+
+
+def measured_latency(checkpoint: Path) -> float:
+    """The checkpoint's median chunk latency (s) on this computer, on a live-style observation."""
+    import torch
+
+    from lerobot_decowam.modeling_decowam import DecowamPolicy
+
+    policy = DecowamPolicy.from_pretrained(checkpoint).eval()
+    height, width = policy.config.image_size
+    cameras = [key for key in policy.config.input_features if key.startswith("observation.images")]
+    batch = {key: torch.rand(1, 3, height, width // len(cameras)) for key in cameras}
+    batch["observation.state"] = torch.zeros(1, policy.config.proprio_dim)
+    batch["task"] = ["pick up the red cube and put it on the green disk"]
+    import time
+
+    times = []
+    for _ in range(6):
+        start = time.perf_counter()
+        policy.predict_action_chunk(batch)
+        times.append(time.perf_counter() - start)
+    return statistics.median(times[1:])
+
+
+def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: float, seed: int, out: Path) -> dict:
+    """One `lerobot-rollout` episode; returns the robot's record."""
+    record = out / f"seed_{seed:06d}.json"
+    if not record.is_file():
+        scale = args.time_scale
+        command = [
+            str(Path(sys.executable).with_name("lerobot-rollout")), f"--policy.path={checkpoint}", "--device=cpu",
+            f"--policy.simulated_latency_s={latency / scale}", "--robot.type=armdog_sim", f"--robot.task={args.task}",
+            f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
+            f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
+            "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
+            *MODES[mode],
+        ]  # fmt: skip
+        out.mkdir(parents=True, exist_ok=True)
+        with (out / f"seed_{seed:06d}.log").open("w") as log:
+            result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=ENV, cwd=REPO)
+        if result.returncode != 0:
+            sys.exit(f"lerobot-rollout failed; see {out / f'seed_{seed:06d}.log'}")
+    return json.loads(record.read_text())
+
+
+def episode_measures(record: dict) -> dict:
+    commands = np.asarray(record["commands"])[:, 1:]
+    steps = np.abs(np.diff(commands, axis=0)) if len(commands) > 1 else np.zeros((1, commands.shape[1]))
+    reached = sum(time is not None for time in record["stage_times_s"].values())
+    return {
+        "success": bool(record["success"]),
+        "progress": reached / len(record["stage_times_s"]),
+        "arm_jump": float(steps[:, ARM].max()),
+        "base_jump": float(steps[:, BASE].max()),
+        "commands_per_s": len(commands) / max(record["simulated_s"], 1e-9),
+    }
+
+
+def summarize(episodes: list[dict]) -> dict:
+    return {
+        "episodes": len(episodes),
+        "success": 100.0 * statistics.mean(e["success"] for e in episodes),
+        "progress": 100.0 * statistics.mean(e["progress"] for e in episodes),
+        "arm_jump": statistics.mean(e["arm_jump"] for e in episodes),
+        "base_jump": statistics.mean(e["base_jump"] for e in episodes),
+        "commands_per_s": statistics.mean(e["commands_per_s"] for e in episodes),
+    }
+
+
+def plot(work: Path, latency_key: str, seed: int) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for mode in MODES:
+        record = json.loads((work / f"{mode}_{latency_key}" / f"seed_{seed:06d}.json").read_text())
+        commands = np.asarray(record["commands"])
+        axes[0].step(commands[:, 0], commands[:, 1 + 1], where="post", label=mode)
+        axes[1].step(commands[:, 0], commands[:, 1 + 7], where="post", label=mode)
+    axes[0].set_ylabel("arm joint 1 target (rad)")
+    axes[1].set_ylabel("base vx command (m/s)")
+    axes[1].set_xlabel("simulated time (s)")
+    axes[0].legend()
+    axes[0].set_title(f"Commands at {latency_key} s of chunk latency, seed {seed}")
+    figure.tight_layout()
+    path = work / "commands.png"
+    figure.savefig(path, dpi=110)
+    return path
+
+
+def table(results: dict) -> list[str]:
+    lines = [
+        "| chunk latency (s) | mode | episodes | success (%) | stage progress (%) | largest arm jump (rad) | "
+        "largest base jump | commands per s |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for key, modes in results.items():
+        for mode, row in modes.items():
+            lines.append(
+                f"| {key} | {mode} | {row['episodes']} | {row['success']:.0f} | {row['progress']:.0f} | "
+                f"{row['arm_jump']:.3f} | {row['base_jump']:.3f} | {row['commands_per_s']:.1f} |"
+            )
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", type=Path, required=True, help="a DECOWAM `pretrained_model` folder")
+    parser.add_argument("--task", default="PickPlaceNear-v0")
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--latencies", default="measured,1.3", help="simulated seconds per chunk, or `measured`")
+    parser.add_argument("--time-scale", type=float, default=0.25)
+    parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per episode")
+    parser.add_argument("--work", type=Path, default=REPO / "outputs" / "bench" / "rtc")
+    parser.add_argument("--no-benchmarks-md", action="store_true", help="leave BENCHMARKS.md as it is")
+    args = parser.parse_args()
+    args.work.mkdir(parents=True, exist_ok=True)
+    latencies = {}
+    for item in args.latencies.split(","):
+        latencies[item] = measured_latency(args.checkpoint) if item == "measured" else float(item)
+    results: dict[str, dict] = {}
+    for key, latency in latencies.items():
+        label = f"{latency:.2f}" + (" (measured)" if key == "measured" else "")
+        results[label] = {}
+        for mode in MODES:
+            out = args.work / f"{mode}_{latency:.2f}"
+            episodes = [
+                episode_measures(rollout(args.checkpoint, args, mode, latency, FIRST_SEED + i, out))
+                for i in range(args.seeds)
+            ]
+            results[label][mode] = summarize(episodes)
+            print(label, mode, json.dumps(results[label][mode]), flush=True)
+    figure = plot(args.work, f"{max(latencies.values()):.2f}", FIRST_SEED)
+    (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
+                                                         "results": results}, indent=1))  # fmt: skip
+    lines = table(results)
+    (args.work / "results.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    if not args.no_benchmarks_md:
+        update_benchmarks_md(lines, figure)
+
+
+def update_benchmarks_md(lines: list[str], figure: Path) -> None:
+    import shutil
+
+    figures = REPO / "benchmarks" / "figures"
+    shutil.copyfile(figure, figures / "rtc_commands.png")
+    begin, end = MARKERS
+    block = "\n".join([begin, "", *lines, "", "![commands across chunk boundaries](figures/rtc_commands.png)", "", end])
+    text = (REPO / "BENCHMARKS.md").read_text()
+    if begin in text:
+        head, _, rest = text.partition(begin)
+        text = head + block + rest.partition(end)[2]
+    else:
+        text = text.rstrip() + "\n\n" + block + "\n"
+    (REPO / "BENCHMARKS.md").write_text(text)
+
+
+if __name__ == "__main__":
+    main()
