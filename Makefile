@@ -32,7 +32,7 @@ system-deps:
 	fi
 
 test: install
-	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) -m pytest -q
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) -m pytest -q --durations=10
 
 demo: install
 	HF_HUB_OFFLINE=1 $(PY) examples/demo.py
