@@ -5,7 +5,8 @@
 
 Both policies hold the same weights (Stage 2, all four paths on, random weights: timing does not
 depend on their values; at `paper` the frozen parts are of kind `random`, so nothing is downloaded).
-The first compiled call compiles; its time is reported apart. Also reports the largest action
+The first compiled call compiles; its time is reported apart. `benchmarks/gpu_suite.py` runs the
+same comparison as its `compiled_sampler` section. Also reports the largest action
 difference between the two, which the compiled step must keep within float tolerance.
 """
 
@@ -32,7 +33,8 @@ def build(args: argparse.Namespace, **overrides) -> DecowamPolicy:
         preset=args.preset, stage=2, backbone_embedded=True, base_model_id="", device=args.device,
         torch_dtype=args.dtype, **frozen, **overrides,
     )  # fmt: skip
-    return DecowamPolicy(config).eval()
+    with torch.device(args.device):  # a full-size model never passes through host memory in fp32
+        return DecowamPolicy(config).eval()
 
 
 def synchronize(device: str) -> None:
@@ -40,14 +42,8 @@ def synchronize(device: str) -> None:
         torch.cuda.synchronize()
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--preset", default="tiny")
-    parser.add_argument("--device", default="cpu")
-    parser.add_argument("--dtype", default="float32")
-    parser.add_argument("--backend", default="inductor")
-    parser.add_argument("--repeats", type=int, default=9)
-    args = parser.parse_args()
+def measure(args: argparse.Namespace) -> dict:
+    """The comparison for `args` (`preset`, `device`, `dtype`, `backend`, `repeats`), JSON-ready."""
     torch.manual_seed(0)
     eager = build(args)
     with torch.no_grad():
@@ -61,7 +57,7 @@ def main() -> None:
         "observation.state": torch.randn(1, eager.config.proprio_dim, device=args.device),
         "task": ["pick up the red cube and put it on the green disk"],
     }
-    reference = eager.predict_action_chunk(observation)  # also warms the prompt cache both share
+    reference = eager.predict_action_chunk(observation)  # the first call of each also encodes the prompt
     start = time.perf_counter()
     first = compiled.predict_action_chunk(observation)
     synchronize(args.device)
@@ -75,7 +71,7 @@ def main() -> None:
         return call
 
     latency = interleaved_medians({"eager": timed(eager), "compiled": timed(compiled)}, repeats=args.repeats)
-    result = {
+    return {
         "preset": args.preset,
         "device": args.device,
         "dtype": args.dtype,
@@ -86,7 +82,16 @@ def main() -> None:
         "speedup": latency["eager"] / latency["compiled"],
         "max_action_difference": float((first - reference).abs().max()),
     }
-    print(json.dumps(result, indent=1))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--preset", default="tiny")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--dtype", default="float32")
+    parser.add_argument("--backend", default="inductor")
+    parser.add_argument("--repeats", type=int, default=9)
+    print(json.dumps(measure(parser.parse_args()), indent=1))
 
 
 if __name__ == "__main__":

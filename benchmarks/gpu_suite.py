@@ -1,5 +1,6 @@
 """The full-size figures in one prepared run: chunk latency against LeRobot's FastWAM, batched throughput,
-training steps at the largest batch that fits, peak memory, and the converter's scaling over workers.
+the compiled action sampler against eager, training steps at the largest batch that fits, peak memory,
+and the converter's scaling over workers.
 
     python benchmarks/gpu_suite.py OUT                                          # paper, cuda, bfloat16
     python benchmarks/gpu_suite.py OUT --preset tiny --device cpu --dtype float32 --workers 1,2
@@ -28,6 +29,7 @@ import torch
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_compiled_sampler import measure as compiled_sampler  # noqa: E402
 from common import interleaved_medians  # noqa: E402
 
 from lerobot_decowam.backbone.fastwam_baseline import offline_fastwam_policy  # noqa: E402
@@ -210,13 +212,15 @@ def main() -> None:
     parser.add_argument("--train-batches", default="8,4,2,1", help="training batches to try, largest first")
     parser.add_argument("--workers", default="1,2,4,8", help="converter worker counts")
     parser.add_argument("--converter-episodes", type=int, default=8)
-    parser.add_argument("--sections", default="inference,stage2_training,stage1_training,converter")
+    parser.add_argument("--sections", default="inference,compiled_sampler,stage2_training,stage1_training,converter")
+    parser.add_argument("--backend", default="inductor", help="torch.compile backend of the compiled_sampler section")
     args = parser.parse_args()
     args.train_batches = [int(b) for b in args.train_batches.split(",")]
     if args.device.startswith("cuda") and not torch.cuda.is_available():
         parser.error("--device cuda needs a GPU; try it first with --preset tiny --device cpu --dtype float32.")
     sections = {
         "inference": inference,
+        "compiled_sampler": compiled_sampler,
         "stage2_training": lambda a: training_step(a, 2),
         "stage1_training": lambda a: training_step(a, 1),
         "converter": converter,
