@@ -17,10 +17,11 @@ latency below is in simulated seconds, which is what the robot experiences. Mode
 
 Both asynchronous modes start the next chunk when 40 of the 48 actions are left (replanning about
 every 8 actions, as `lerobot-eval` runs the checkpoint) and RTC blends over 32 actions. Writes
-`results.json`, `results.md` (success, stage progress, and the largest jump between consecutive
-commands of the arm joints and of the base velocity per episode: at chunk boundaries, since
-within a chunk commands change smoothly) and `commands.png` (commanded trajectories across
-boundaries) into `--work`, and the section of BENCHMARKS.md.
+`results.json`, `results.md` (success, stage progress, and per episode the largest jump between
+consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
+of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
+and `commands.png` (commanded trajectories across boundaries) into `--work`, and the section of
+BENCHMARKS.md. Episodes already recorded in `--work` are not run again.
 """
 
 from __future__ import annotations
@@ -92,15 +93,27 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
     return json.loads(record.read_text())
 
 
+def _largest(differences: np.ndarray, channels: slice) -> float:
+    return float(np.abs(differences[:, channels]).max()) if len(differences) else 0.0
+
+
 def episode_measures(record: dict) -> dict:
+    """Success, stage progress and the largest command jumps of one episode.
+
+    A jump is the change between consecutive commands; a kink the change of that change (the
+    second difference), which fast but smooth motion keeps small and a switch to a chunk that
+    does not continue the last one makes about as large as the jump itself.
+    """
     commands = np.asarray(record["commands"])[:, 1:]
-    steps = np.abs(np.diff(commands, axis=0)) if len(commands) > 1 else np.zeros((1, commands.shape[1]))
+    first, second = np.diff(commands, n=1, axis=0), np.diff(commands, n=2, axis=0)
     reached = sum(time is not None for time in record["stage_times_s"].values())
     return {
         "success": bool(record["success"]),
         "progress": reached / len(record["stage_times_s"]),
-        "arm_jump": float(steps[:, ARM].max()),
-        "base_jump": float(steps[:, BASE].max()),
+        "arm_jump": _largest(first, ARM),
+        "base_jump": _largest(first, BASE),
+        "arm_kink": _largest(second, ARM),
+        "base_kink": _largest(second, BASE),
         "commands_per_s": len(commands) / max(record["simulated_s"], 1e-9),
     }
 
@@ -112,6 +125,8 @@ def summarize(episodes: list[dict]) -> dict:
         "progress": 100.0 * statistics.mean(e["progress"] for e in episodes),
         "arm_jump": statistics.mean(e["arm_jump"] for e in episodes),
         "base_jump": statistics.mean(e["base_jump"] for e in episodes),
+        "arm_kink": statistics.mean(e["arm_kink"] for e in episodes),
+        "base_kink": statistics.mean(e["base_kink"] for e in episodes),
         "commands_per_s": statistics.mean(e["commands_per_s"] for e in episodes),
     }
 
@@ -142,14 +157,15 @@ def plot(work: Path, latency_key: str, seed: int) -> Path:
 def table(results: dict) -> list[str]:
     lines = [
         "| chunk latency (s) | mode | episodes | success (%) | stage progress (%) | largest arm jump (rad) | "
-        "largest base jump | commands per s |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|",
+        "largest arm kink (rad) | largest base jump | largest base kink | commands per s |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for key, modes in results.items():
         for mode, row in modes.items():
             lines.append(
                 f"| {key} | {mode} | {row['episodes']} | {row['success']:.0f} | {row['progress']:.0f} | "
-                f"{row['arm_jump']:.3f} | {row['base_jump']:.3f} | {row['commands_per_s']:.1f} |"
+                f"{row['arm_jump']:.3f} | {row['arm_kink']:.3f} | {row['base_jump']:.3f} | {row['base_kink']:.3f} | "
+                f"{row['commands_per_s']:.1f} |"
             )
     return lines
 
