@@ -21,25 +21,15 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import interleaved_medians  # noqa: E402
+from common import interleaved_medians, suite_config, synchronize  # noqa: E402
 
-from lerobot_decowam.configuration_decowam import DecowamConfig  # noqa: E402
 from lerobot_decowam.modeling_decowam import DecowamPolicy  # noqa: E402
 
 
 def build(args: argparse.Namespace, **overrides) -> DecowamPolicy:
-    frozen = {"vae_kind": "random", "text_encoder_kind": "random"} if args.preset == "paper" else {}
-    config = DecowamConfig(
-        preset=args.preset, stage=2, backbone_embedded=True, base_model_id="", device=args.device,
-        torch_dtype=args.dtype, **frozen, **overrides,
-    )  # fmt: skip
+    config = suite_config(args.preset, 2, args.device, args.dtype, **overrides)
     with torch.device(args.device):  # a full-size model never passes through host memory in fp32
         return DecowamPolicy(config).eval()
-
-
-def synchronize(device: str) -> None:
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
 
 
 def measure(args: argparse.Namespace) -> dict:

@@ -32,6 +32,9 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import replace_section  # noqa: E402
+
 REPO_ID = "local/armdog_sim_bench"
 TRAIN_SEED = 100
 VAL_SEEDS = (200, 4)
@@ -363,8 +366,7 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str) 
 
     prefix = TASKS[task]
     FIGURES.mkdir(exist_ok=True)
-    begin, end = markers(task)
-    lines = [begin, "", *results_table(work, names, curves, prefix), ""]
+    lines = ["", *results_table(work, names, curves, prefix), ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
     lines += [f"![stage progress](figures/{prefix}_stage_progress.png)", ""]
     for name in names:
@@ -372,14 +374,8 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str) 
         if curve.is_file():
             shutil.copyfile(curve, FIGURES / f"{prefix}_{curve.name}")
             lines.append(f"![{name} learning curves](figures/{prefix}_{curve.name})")
-    lines += ["", end]
-    text = (REPO / "BENCHMARKS.md").read_text()
-    if begin in text:
-        head, _, rest = text.partition(begin)
-        text = head + "\n".join(lines) + rest.partition(end)[2]
-    else:
-        text = text.rstrip() + "\n\n" + "\n".join(lines) + "\n"
-    (REPO / "BENCHMARKS.md").write_text(text)
+    lines.append("")
+    replace_section(REPO / "BENCHMARKS.md", *markers(task), lines)
 
 
 def main() -> None:

@@ -30,7 +30,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_compiled_sampler import measure as compiled_sampler  # noqa: E402
-from common import interleaved_medians  # noqa: E402
+from common import interleaved_medians, suite_config, synchronize  # noqa: E402
 
 from lerobot_decowam.backbone.fastwam_baseline import offline_fastwam_policy  # noqa: E402
 from lerobot_decowam.configuration_decowam import DecowamConfig  # noqa: E402
@@ -40,21 +40,7 @@ TASK = "pick up the red cube and put it on the green disk"
 
 
 def config_for(args: argparse.Namespace, stage: int) -> DecowamConfig:
-    frozen = {"vae_kind": "random", "text_encoder_kind": "random"} if args.preset == "paper" else {}
-    return DecowamConfig(
-        preset=args.preset,
-        stage=stage,
-        backbone_embedded=stage == 2,
-        base_model_id="",
-        device=args.device,
-        torch_dtype=args.dtype,
-        **frozen,
-    )
-
-
-def synchronize(device: str) -> None:
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
+    return suite_config(args.preset, stage, args.device, args.dtype)
 
 
 def peak_memory_gb(device: str) -> float | None:

@@ -29,14 +29,19 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import replace_section  # noqa: E402
+
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
 FIRST_SEED = 1000
 POLICY_HZ = 15
@@ -62,8 +67,6 @@ def measured_latency(checkpoint: Path) -> float:
     batch = {key: torch.rand(1, 3, height, width // len(cameras)) for key in cameras}
     batch["observation.state"] = torch.zeros(1, policy.config.proprio_dim)
     batch["task"] = ["pick up the red cube and put it on the green disk"]
-    import time
-
     times = []
     for _ in range(6):
         start = time.perf_counter()
@@ -208,19 +211,9 @@ def main() -> None:
 
 
 def update_benchmarks_md(lines: list[str], figure: Path) -> None:
-    import shutil
-
-    figures = REPO / "benchmarks" / "figures"
-    shutil.copyfile(figure, figures / "rtc_commands.png")
-    begin, end = MARKERS
-    block = "\n".join([begin, "", *lines, "", "![commands across chunk boundaries](figures/rtc_commands.png)", "", end])
-    text = (REPO / "BENCHMARKS.md").read_text()
-    if begin in text:
-        head, _, rest = text.partition(begin)
-        text = head + block + rest.partition(end)[2]
-    else:
-        text = text.rstrip() + "\n\n" + block + "\n"
-    (REPO / "BENCHMARKS.md").write_text(text)
+    shutil.copyfile(figure, REPO / "benchmarks" / "figures" / "rtc_commands.png")
+    block = ["", *lines, "", "![commands across chunk boundaries](figures/rtc_commands.png)", ""]
+    replace_section(REPO / "BENCHMARKS.md", *MARKERS, block)
 
 
 if __name__ == "__main__":
