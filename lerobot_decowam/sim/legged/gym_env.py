@@ -39,6 +39,16 @@ from .perturbation import Perturbation, PerturbationOptions
 from .task import CAMERAS, CONTROL_HZ, INSTRUCTION, LeggedPickPlace
 
 
+def write_episode_record(folder: Path, seed: int, record: dict) -> Path:
+    """Write `record` as `folder/seed_<seed>.json`, whole: also with several env processes writing."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"seed_{seed:06d}.json"
+    partial = path.with_suffix(f".{os.getpid()}.tmp")
+    partial.write_text(json.dumps(record, indent=1))
+    partial.replace(path)
+    return path
+
+
 class LeggedPickPlaceEnv(gym.Env):
     """Gymnasium wrapper of `LeggedPickPlace` (one robosuite simulation per instance)."""
 
@@ -173,11 +183,7 @@ class LeggedPickPlaceEnv(gym.Env):
         if self._records is None or not self._unrecorded:
             return
         self._unrecorded = False
-        self._records.mkdir(parents=True, exist_ok=True)
-        path = self._records / f"seed_{self._seed:06d}.json"
-        partial = path.with_suffix(f".{os.getpid()}.tmp")
-        partial.write_text(json.dumps(self.episode_record(), indent=1))
-        partial.replace(path)  # whole files only, also with several env processes writing
+        write_episode_record(self._records, self._seed, self.episode_record())
 
     def render(self) -> np.ndarray:
         """The latest head camera image, (H, W, 3) uint8."""

@@ -4,14 +4,14 @@ What `lerobot-rollout` sees is what hardware gives it: named scalar features (th
 channels, `.pos` for joints, gripper and padding, `.vel` for the base's measured velocity),
 one `(H, W, 3)` image per camera, and a 14-channel command of the same names. With
 `real_time`, every call first advances the simulation to the wall clock (times `time_scale`)
-at the 30 Hz control rate, holding the last command meanwhile: a policy that stalls leaves the robot executing its
-last command, exactly as on the robot. A partial command (LeRobot's return to the initial
-position sends only the `.pos` channels) changes only the channels it names.
+at the 30 Hz control rate, holding the last command meanwhile: a policy that stalls leaves
+the robot executing its last command, exactly as on the robot. A partial command (LeRobot's
+return to the initial position sends only the `.pos` channels) changes only the channels it
+names.
 """
 
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -25,8 +25,10 @@ from ..env_config import POLICY_HZ, TASKS
 from ..interface import CAMERAS, CONTROL_HZ
 from .config_armdog_sim import ArmdogSimConfig
 
-BASE_CHANNELS = {"base_vx", "base_vy", "base_wz"}
-FEATURES = [f"{name}.{'vel' if name in BASE_CHANNELS else 'pos'}" for name in interface.NAMES]
+# LeRobot's rollout routes only `.pos` and `.vel` scalars to the policy: the base velocity is `.vel`.
+FEATURES = [
+    f"{name}.{'vel' if name in interface.NAMES[interface.BASE] else 'pos'}" for name in interface.NAMES
+]  # fmt: skip
 
 
 class ArmdogSim(Robot):
@@ -150,9 +152,8 @@ class ArmdogSim(Robot):
             return
         self._catch_up()
         if self.config.episode_records:
-            folder = Path(self.config.episode_records)
-            folder.mkdir(parents=True, exist_ok=True)
-            path = folder / f"seed_{self.config.seed:06d}.json"
-            path.write_text(json.dumps(self.episode_record()))
+            from ..gym_env import write_episode_record
+
+            write_episode_record(Path(self.config.episode_records), self.config.seed, self.episode_record())
         self._env.close()
         self._env = None
