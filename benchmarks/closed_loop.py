@@ -1,7 +1,7 @@
 """The closed-loop benchmark on the simulated legged manipulator (`make bench`; hours on a 2-core CPU).
 
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
-        [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
+        [--work outputs/bench/TASK] [--episodes 50] [--demos 80] [--demonstrations clean|recovery]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -15,7 +15,11 @@
    `train_seconds.json` into `--work`, and the task's section of BENCHMARKS.md.
 
 A step whose output already exists is skipped, so an interrupted run continues where it stopped,
-and `--models decowam` runs one family alone (about two hours).
+and `--models decowam` runs one family alone (about two hours); `--models` also takes model names
+(`decowam_stage1`). `--demonstrations recovery` records `RECOVERY` demonstrations instead: half
+of them have the cube taken from the gripper just after the grasp, so the expert's new attempt
+is recorded, and every command is executed with small arm noise (`record --command-noise`). Its
+results go to their own BENCHMARKS.md section.
 """
 
 from __future__ import annotations
@@ -47,6 +51,11 @@ DECOWAM = [
     "--policy.n_action_steps=8", "--policy.optimizer_lr=3e-4", "--batch_size=8",
 ]  # fmt: skip
 STAGE1_STEPS, STAGE2_STEPS = 3000, 1000
+# Demonstrations that show recovery: a missed grasp (the cube moved 5 cm once the gripper closed on
+# it) followed by the expert's new attempt, and arm noise of 0.01 rad, which the expert still
+# completes at its first attempt (8 of 8) where 0.02 rad or base noise of 0.05 m/s make it fail.
+RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05", "--perturbed-fraction", "0.5",
+            "--command-noise", "arm=0.01,correlation_s=0.5"]  # fmt: skip
 MODELS = {
     "decowam_stage1": {"family": "decowam", "args": [*DECOWAM, f"--steps={STAGE1_STEPS}"]},
     "decowam_stage1_control": {
@@ -86,13 +95,13 @@ def run(command: list[str], log: Path) -> None:
         sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")
 
 
-def record(work: Path, variant: str, demos: int) -> Path:
+def record(work: Path, variant: str, demos: int, options: list[str]) -> Path:
     data = work / "data"
     if (data / "meta" / "info.json").is_file():
         return data
     raw = work / "raw"
     python = [sys.executable, "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(raw), "--variant", variant]
-    run([*python, "--episodes", str(demos), "--seed", str(TRAIN_SEED)], work / "record_train.log")
+    run([*python, "--episodes", str(demos), "--seed", str(TRAIN_SEED), *options], work / "record_train.log")
     run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val"],
         work / "record_val.log")  # fmt: skip
     splits = work / "splits.yaml"
@@ -299,9 +308,9 @@ def plot_curves(work: Path, name: str, curve: dict) -> None:
 FIGURES = REPO / "benchmarks" / "figures"
 
 
-def markers(task: str) -> tuple[str, str]:
-    """The comments around `task`'s section of BENCHMARKS.md."""
-    return f"<!-- closed-loop:{task}:begin -->", f"<!-- closed-loop:{task}:end -->"
+def markers(section: str) -> tuple[str, str]:
+    """The comments around `section`'s part of BENCHMARKS.md: a task, or a task and its demonstrations."""
+    return f"<!-- closed-loop:{section}:begin -->", f"<!-- closed-loop:{section}:end -->"
 
 
 def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
@@ -356,15 +365,17 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
     return lines
 
 
-def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str) -> None:
-    """Replace `task`'s closed-loop section of BENCHMARKS.md with the tables, plots and videos of `names`.
+def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, demonstrations: str) -> None:
+    """Replace the closed-loop section of `task` and `demonstrations` in BENCHMARKS.md with the tables,
+    plots and videos of `names`.
 
-    Figures are named after the task's variant (`short_act_failure.mp4`), so tasks never overwrite
-    each other's.
+    Figures are named after the task's variant and the demonstrations (`short_act_failure.mp4`,
+    `near_recovery_decowam_stage1_success.mp4`), so runs never overwrite each other's.
     """
     from lerobot_decowam.sim.legged.env_config import TASKS
 
-    prefix = TASKS[task]
+    prefix = TASKS[task] if demonstrations == "clean" else f"{TASKS[task]}_{demonstrations}"
+    section = task if demonstrations == "clean" else f"{task}:{demonstrations}"
     FIGURES.mkdir(exist_ok=True)
     lines = ["", *results_table(work, names, curves, prefix), ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
@@ -375,7 +386,7 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str) 
             shutil.copyfile(curve, FIGURES / f"{prefix}_{curve.name}")
             lines.append(f"![{name} learning curves](figures/{prefix}_{curve.name})")
     lines.append("")
-    replace_section(REPO / "BENCHMARKS.md", *markers(task), lines)
+    replace_section(REPO / "BENCHMARKS.md", *markers(section), lines)
 
 
 def main() -> None:
@@ -383,18 +394,19 @@ def main() -> None:
     from lerobot_decowam.sim.legged.env_config import TASKS
 
     parser.add_argument("--task", default="PickPlaceShort-v0", choices=tuple(TASKS), help="armdog_sim task")
-    parser.add_argument("--models", default="decowam,act,diffusion", help="comma-separated model families")
+    parser.add_argument("--models", default="decowam,act,diffusion", help="comma-separated model families or names")
     parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<task>")
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
     parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
+    parser.add_argument("--demonstrations", choices=("clean", "recovery"), default="clean", help="see RECOVERY")
     args = parser.parse_args()
     args.work = args.work or REPO / "outputs" / "bench" / args.task
-    families = set(args.models.split(","))
-    names = [name for name, spec in MODELS.items() if spec["family"] in families]
+    wanted = set(args.models.split(","))
+    names = [name for name, spec in MODELS.items() if spec["family"] in wanted or name in wanted]
     if not names:
-        parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()})}")
+        parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
-    data = record(args.work, TASKS[args.task], args.demos)
+    data = record(args.work, TASKS[args.task], args.demos, RECOVERY if args.demonstrations == "recovery" else [])
     seconds = {name: train(args.work, data, name) for name in names}
     for name in names:
         evaluate(args.work, name, args.episodes, args.task)
@@ -415,7 +427,7 @@ def main() -> None:
     run([*progress, *evals], args.work / "progress.log")
     timing = args.work / "train_seconds.json"
     timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))
-    update_benchmarks_md(args.work, done, curves, args.task)
+    update_benchmarks_md(args.work, done, curves, args.task, args.demonstrations)
     print("\n".join(results_table(args.work, done, curves, TASKS[args.task])))
 
 

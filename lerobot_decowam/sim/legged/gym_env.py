@@ -129,15 +129,6 @@ class LeggedPickPlaceEnv(gym.Env):
         self._perturbation.arm(self._monitor.stages.first_step)
         return reached
 
-    def _perturb(self) -> None:
-        step = self._monitor.stages.steps
-        delta = self._perturbation.base_increment(step)
-        if delta is not None:
-            self._task.displace_base(delta)
-        cube = self._perturbation.cube_pose(step, self._task.layout.cube[:2])
-        if cube is not None:
-            self._task.place_cube(*cube)
-
     def step(self, action: np.ndarray):
         info = self.advance(action, self._substeps)
         return self._observation(), self._monitor.fraction, info["is_success"], False, info
@@ -153,7 +144,7 @@ class LeggedPickPlaceEnv(gym.Env):
             raise ValueError(f"action must have shape ({interface.DIM},), got {action.shape}.")
         reached = self._monitor.stages.reached
         for _ in range(control_steps):
-            self._perturb()
+            self._perturbation.apply(self._task, self._monitor.stages.steps)
             self._task.apply(action)
             reached = self._update_monitor()
         if self._monitor.success:

@@ -101,6 +101,15 @@ class Perturbation:
         self.steps_applied = 1
         return np.array([start_xy[0], start_xy[1] + self.along_table * self.options.distance, self.cube_yaw])
 
+    def apply(self, task, step: int) -> None:
+        """Apply to `task` (a `LeggedPickPlace`) what is due before control step `step`."""
+        delta = self.base_increment(step)
+        if delta is not None:
+            task.displace_base(delta)
+        cube = self.cube_pose(step, task.layout.cube[:2])
+        if cube is not None:
+            task.place_cube(*cube)
+
     def record(self) -> dict:
         applied = self.steps_applied > 0
         return {

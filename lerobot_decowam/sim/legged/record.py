@@ -2,23 +2,38 @@
 
     python -m lerobot_decowam.sim.legged.record --raw-root DIR --episodes N --seed S \\
         [--camera-size HxW] [--task-folder NAME] [--variant transport|short|near] [--camera-hz 15|30] [--depth]
+        [--command-noise arm=RAD,base=M_PER_S,correlation_s=S]
+        [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M --perturbed-fraction F]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
 the dataset's grid lands on control steps and a policy step is exactly two control steps.
+
+`--command-noise` executes each expert command plus seeded correlated noise and records the
+clean one (`command_noise`): demonstrations that show the way back from small errors.
+`--perturbation` applies one of `lerobot-eval`'s seeded perturbations (`perturbation`) to a
+seeded `--perturbed-fraction` of the episodes, and the expert, which replans from the true state,
+recovers: with `kind=cube,stage=grasp` the cube is taken from the gripper and the recording shows
+a failed grasp followed by a new one. Either option's episodes may fail; the exit status then
+stays 0 and the summary counts the successes.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
 from pathlib import Path
 
+import numpy as np
 from tqdm import tqdm
 
+from .command_noise import CommandNoise
+from .errors import SimOptionError
 from .layout import VARIANTS
+from .perturbation import PerturbationOptions
 from .raw_recorder import write_raw_episode
 
 ROBOT_TYPE = "armdog_sim"
@@ -35,6 +50,32 @@ def parse_size(text: str) -> tuple[int, int]:
     return height, width
 
 
+def parse_options(text: str, options: type, flag: str):
+    """'name=value,...' -> the dataclass `options` with those fields set; numbers where the default is one."""
+    fields = {f.name: f for f in dataclasses.fields(options)}
+    values: dict[str, object] = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = (part.strip() for part in item.partition("="))
+        if name not in fields:
+            raise argparse.ArgumentTypeError(f"{flag} takes {sorted(fields)}, got {name!r} in {text!r}.")
+        if isinstance(fields[name].default, float):
+            try:
+                values[name] = float(value)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"{flag} {name} must be a number, got {value!r}.") from None
+        else:
+            values[name] = value
+    try:
+        return options(**values)
+    except (ValueError, SimOptionError) as error:
+        raise argparse.ArgumentTypeError(f"{flag}: {error}") from None
+
+
+def perturbed(seed: int, fraction: float) -> bool:
+    """Whether the episode of `seed` is perturbed: a seeded draw, the same for every run."""
+    return bool(np.random.default_rng([seed, 0xFA]).random() < fraction)
+
+
 def episode_path(raw_root: Path, task_folder: str, seed: int) -> Path:
     return raw_root / task_folder / f"seed_{seed:06d}.hdf5"
 
@@ -48,12 +89,17 @@ def record_episodes(
     variant: str = "transport",
     camera_hz: int = 15,
     depth: bool = False,
+    noise: CommandNoise | None = None,
+    perturbation: PerturbationOptions | None = None,
+    perturbed_fraction: float = 1.0,
 ) -> list[dict]:
     """Record `episodes` expert episodes; one summary per episode (path, seed, success, steps, stages, seconds).
 
     `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at.
+    `perturbation` applies to the episodes `perturbed(seed, perturbed_fraction)` selects.
     """
     from .expert import Expert
+    from .perturbation import Perturbation
     from .progress import STAGES, StageTracker
     from .rollout import record_rollout
     from .task import CONTROL_HZ, INSTRUCTION, LeggedPickPlace
@@ -69,8 +115,11 @@ def record_episodes(
         for i in tqdm(range(episodes), desc="record", unit="episode"):
             started = time.perf_counter()
             episode_seed = seed + i
+            process = noise.process(episode_seed) if noise is not None and noise.active else None
+            push = perturbation is not None and perturbed(episode_seed, perturbed_fraction)
+            shove = Perturbation(perturbation, CONTROL_HZ) if push else None
             log, success = record_rollout(
-                task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth, progress
+                task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth, progress, process, shove
             )
             path = write_raw_episode(
                 episode_path(raw_root, folder, episode_seed),
@@ -85,6 +134,8 @@ def record_episodes(
                     "path": str(path),
                     "seed": episode_seed,
                     "success": success,
+                    "attempts": expert.attempts,
+                    "perturbed": shove is not None and shove.steps_applied > 0,
                     "steps": len(log.samples["command"]["t"]),
                     "stages": {s: k for s, k in zip(STAGES, progress.first_step, strict=True) if k is not None},
                     "seconds": round(time.perf_counter() - started, 2),
@@ -105,9 +156,24 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variant", choices=tuple(VARIANTS), default="transport")
     parser.add_argument("--camera-hz", type=int, choices=(15, 30), default=15, help="camera frame rate")
     parser.add_argument("--depth", action="store_true", help="also record each camera's depth (uint16 mm)")
+    parser.add_argument(
+        "--command-noise",
+        type=lambda text: parse_options(text, CommandNoise, "--command-noise"),
+        default=None,
+        help="noise on the executed commands: arm=RAD,base=M_PER_S,correlation_s=S",
+    )
+    parser.add_argument(
+        "--perturbation",
+        type=lambda text: parse_options(text, PerturbationOptions, "--perturbation"),
+        default=None,
+        help="a perturbation of lerobot-eval's: kind=cube|base,stage=STAGE,delay_s=S,distance=M,yaw=RAD",
+    )
+    parser.add_argument("--perturbed-fraction", type=float, default=1.0, help="share of episodes perturbed")
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}.")
+    if not 0.0 <= args.perturbed_fraction <= 1.0:
+        parser.error(f"--perturbed-fraction must lie in [0, 1], got {args.perturbed_fraction}.")
     summaries = record_episodes(
         args.raw_root,
         args.episodes,
@@ -117,10 +183,14 @@ def main(argv: list[str] | None = None) -> int:
         args.variant,
         args.camera_hz,
         args.depth,
+        args.command_noise,
+        args.perturbation,
+        args.perturbed_fraction,
     )
     successes = sum(s["success"] for s in summaries)
     print(json.dumps({"episodes": summaries, "successes": successes}, indent=1))
-    return 0 if successes == len(summaries) else 1
+    noisy = args.command_noise is not None and args.command_noise.active
+    return 0 if noisy or args.perturbation is not None or successes == len(summaries) else 1
 
 
 if __name__ == "__main__":

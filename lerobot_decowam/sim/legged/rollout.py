@@ -3,7 +3,8 @@
 At control step k (time t_k = k / CONTROL_HZ) the arm, gripper and base are sampled, the
 cameras every `camera_every` steps, then command k is logged at t_k and applied until t_k+1;
 after the last command one more sensor sample closes the episode. Commands are rounded to
-float32 before they are applied, so the logged commands replay the episode bit for bit.
+float32 before they are applied, so the logged commands replay the episode bit for bit, unless
+`noise` perturbs what is executed (the log then holds the clean commands; see `command_noise`).
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from collections.abc import Iterable
 import numpy as np
 
 from . import interface
+from .command_noise import NoiseProcess
+from .perturbation import Perturbation
 from .progress import StageTracker
 from .raw_recorder import EpisodeLog
 from .task import CAMERAS, LeggedPickPlace
@@ -45,11 +48,16 @@ def record_rollout(
     camera_every: int = 2,
     depth: bool = False,
     progress: StageTracker | None = None,
+    noise: NoiseProcess | None = None,
+    perturbation: Perturbation | None = None,
 ) -> tuple[EpisodeLog, bool]:
     """Reset to `seed`, apply `commands` (each (14,), read lazily) and return (log, success at the end).
 
     With `depth`, every camera sample also carries a uint16 depth image in millimetres.
     `progress`, when given, is reset and then updated at every control step, the reset included.
+    `noise`, when given, maps each logged command to the one executed. `perturbation`, reset to
+    `seed` here and triggered by `progress`'s stages, is applied before each control step as
+    `lerobot-eval` applies it.
 
     `commands` may be a generator that reads the task (a privileged expert): it is advanced
     only after the task has been reset and each step's sensors have been sampled.
@@ -57,9 +65,15 @@ def record_rollout(
     if camera_every < 1:
         raise ValueError(f"camera_every must be a positive number of control steps, got {camera_every}.")
     task.reset_episode(seed)
+    if perturbation is not None and progress is None:
+        raise ValueError("a perturbation is triggered by stages: pass `progress` with it.")
+    if perturbation is not None:
+        perturbation.reset(seed)
     if progress is not None:
         progress.reset()
         progress.update(task.stage_conditions())
+        if perturbation is not None:
+            perturbation.arm(progress.first_step)
     log = EpisodeLog()
     if task.camera_size is not None:
         height, width = task.camera_size
@@ -82,9 +96,14 @@ def record_rollout(
             gripper=command[interface.GRIPPER],
             base_velocity=command[interface.BASE],
         )
-        task.apply(command.astype(np.float64))
+        if perturbation is not None:
+            perturbation.apply(task, k)
+        executed = command.astype(np.float64)
+        task.apply(executed if noise is None else noise(executed))
         if progress is not None:
             progress.update(task.stage_conditions())
+            if perturbation is not None:
+                perturbation.arm(progress.first_step)
         k += 1
     _sense(task, log, task.camera_size is not None and k % camera_every == 0, depth)
     return log, task.is_success()
