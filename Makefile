@@ -31,8 +31,12 @@ system-deps:
 		fi; \
 	fi
 
+# Two workers, one per core, each test file on one worker (its module fixtures are built once), and
+# one thread per process: two workers with a thread per core each would oversubscribe the cores.
+TEST_WORKERS ?= 2
+
 test: install
-	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) -m pytest -q --durations=10
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 OMP_NUM_THREADS=1 $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=10
 
 demo: install
 	HF_HUB_OFFLINE=1 $(PY) examples/demo.py

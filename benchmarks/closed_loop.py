@@ -17,7 +17,7 @@
 A step whose output already exists is skipped, so an interrupted run continues where it stopped,
 and `--models decowam` runs one family alone (about two hours); `--models` also takes model names
 (`decowam_stage1`). `--demonstrations recovery` records `RECOVERY` demonstrations instead: half
-of them have the cube taken from the gripper just after the grasp, so the expert's new attempt
+of them have the cube taken from the gripper just after the lift, so the expert's new attempt
 is recorded, and every command is executed with small arm noise (`record --command-noise`). Its
 results go to their own BENCHMARKS.md section.
 """
@@ -51,9 +51,10 @@ DECOWAM = [
     "--policy.n_action_steps=8", "--policy.optimizer_lr=3e-4", "--batch_size=8",
 ]  # fmt: skip
 STAGE1_STEPS, STAGE2_STEPS = 3000, 1000
-# Demonstrations that show recovery: a missed grasp (the cube moved 5 cm once the gripper closed on
-# it) followed by the expert's new attempt, and arm noise of 0.01 rad, which the expert still
-# completes at its first attempt (8 of 8) where 0.02 rad or base noise of 0.05 m/s make it fail.
+# Demonstrations that show recovery: a lost grasp (the cube taken from the gripper 0.3 s after it
+# was lifted and put back 5 cm away) followed by the expert's new attempt, and arm noise of 0.01
+# rad, which the expert still completes at its first attempt (8 of 8) where base noise of
+# 0.05 m/s makes it fail (1 of 8).
 RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05", "--perturbed-fraction", "0.5",
             "--command-noise", "arm=0.01,correlation_s=0.5"]  # fmt: skip
 MODELS = {

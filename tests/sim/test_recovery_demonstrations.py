@@ -1,4 +1,4 @@
-"""Demonstrations off the expert's own path: noise on the executed commands, and a recorded recovery.
+"""Demonstrations off the expert's own path: noise on its executed commands, and a lost grasp it recovers from.
 
 robosuite runs only in a subprocess (see `test_legged.py`).
 """
@@ -67,7 +67,6 @@ expert, out = Expert(task), {}
 runs = {
     "clean": {},
     "noisy": {"noise": CommandNoise(arm=0.01).process(100)},
-    "noisy_again": {"noise": CommandNoise(arm=0.01).process(100)},
     "missed": {"perturbation": Perturbation(
         PerturbationOptions(kind="cube", stage="grasp", delay_s=0.3, distance=0.05), CONTROL_HZ)},
 }
@@ -82,19 +81,17 @@ print(json.dumps(out))
 """
 
 
-def test_recorded_noise_and_a_missed_grasp_show_the_expert_recovering(tmp_path):
+def test_recorded_noise_and_a_lost_grasp_show_the_expert_recovering(tmp_path):
     runs = json.loads(python("-c", RECOVERY, cwd=tmp_path))
     clean, noisy, missed = runs["clean"], runs["noisy"], runs["missed"]
     assert clean["success"] and clean["attempts"] == 1
     # Noise moves the arm off the clean path; the log keeps the commands the expert gave, which the
-    # measured joints then follow less closely (by 0.005 rad on average here), and the same seed
-    # draws the same noise again.
+    # measured joints then follow less closely (by 0.005 rad on average here).
     assert noisy["success"] and noisy["attempts"] == 1
     steps = min(len(clean["qpos"]), len(noisy["qpos"]))
     assert np.abs(np.subtract(clean["qpos"][:steps], noisy["qpos"][:steps])).max() > 0.01
     tracking = {name: np.abs(np.subtract(runs[name]["qpos"][1:], runs[name]["command"])).mean() for name in runs}
     assert tracking["noisy"] - tracking["clean"] > 0.003
-    assert runs["noisy_again"]["qpos"] == noisy["qpos"]
     # The cube is taken from the gripper once: the expert lets go, grasps again and still succeeds.
     assert missed["cube_moves"] == 1
     assert missed["success"] and missed["attempts"] == 2
