@@ -43,12 +43,15 @@ demo: install
 
 # The closed-loop benchmark (hours; not part of CI): record, train, evaluate, rewrite BENCHMARKS.md.
 # `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU);
-# `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout.
+# `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout, `DEMONSTRATIONS=recovery`
+# demonstrations that show a lost grasp and the expert's new attempt.
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80
+DEMONSTRATIONS ?= clean
 bench: install
-	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL)
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL) \
+		--demonstrations $(DEMONSTRATIONS)
 
 benchmarks: install
 	$(PY) benchmarks/bench_inference.py

@@ -396,12 +396,15 @@ def main() -> None:
 
     parser.add_argument("--task", default="PickPlaceShort-v0", choices=tuple(TASKS), help="armdog_sim task")
     parser.add_argument("--models", default="decowam,act,diffusion", help="comma-separated model families or names")
-    parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<task>")
+    parser.add_argument(
+        "--work", type=Path, default=None, help="default: outputs/bench/<task>, <task>_recovery for recovery"
+    )
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
     parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
     parser.add_argument("--demonstrations", choices=("clean", "recovery"), default="clean", help="see RECOVERY")
     args = parser.parse_args()
-    args.work = args.work or REPO / "outputs" / "bench" / args.task
+    suffix = "" if args.demonstrations == "clean" else f"_{args.demonstrations}"
+    args.work = args.work or REPO / "outputs" / "bench" / f"{args.task}{suffix}"
     wanted = set(args.models.split(","))
     names = [name for name, spec in MODELS.items() if spec["family"] in wanted or name in wanted]
     if not names:
