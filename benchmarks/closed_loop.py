@@ -366,19 +366,20 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
     return lines
 
 
-def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, demonstrations: str) -> None:
+def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, demonstrations: str) -> list[str]:
     """Replace the closed-loop section of `task` and `demonstrations` in BENCHMARKS.md with the tables,
     plots and videos of `names`.
 
     Figures are named after the task's variant and the demonstrations (`short_act_failure.mp4`,
-    `near_recovery_decowam_stage1_success.mp4`), so runs never overwrite each other's.
+    `near_recovery_decowam_stage1_success.mp4`), so runs never overwrite each other's. Returns the table.
     """
     from lerobot_decowam.sim.legged.env_config import TASKS
 
     prefix = TASKS[task] if demonstrations == "clean" else f"{TASKS[task]}_{demonstrations}"
     section = task if demonstrations == "clean" else f"{task}:{demonstrations}"
     FIGURES.mkdir(exist_ok=True)
-    lines = ["", *results_table(work, names, curves, prefix), ""]
+    table = results_table(work, names, curves, prefix)
+    lines = ["", *table, ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
     lines += [f"![stage progress](figures/{prefix}_stage_progress.png)", ""]
     for name in names:
@@ -388,6 +389,7 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
             lines.append(f"![{name} learning curves](figures/{prefix}_{curve.name})")
     lines.append("")
     replace_section(REPO / "BENCHMARKS.md", *markers(section), lines)
+    return table
 
 
 def main() -> None:
@@ -431,8 +433,7 @@ def main() -> None:
     run([*progress, *evals], args.work / "progress.log")
     timing = args.work / "train_seconds.json"
     timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))
-    update_benchmarks_md(args.work, done, curves, args.task, args.demonstrations)
-    print("\n".join(results_table(args.work, done, curves, TASKS[args.task])))
+    print("\n".join(update_benchmarks_md(args.work, done, curves, args.task, args.demonstrations)))
 
 
 if __name__ == "__main__":
