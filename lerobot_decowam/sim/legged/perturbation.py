@@ -16,11 +16,15 @@ perturbation at the same seed, though not at the same moment if it reaches the s
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .errors import SimOptionError
 from .progress import STAGES
+
+if TYPE_CHECKING:  # the simulator itself: this module stays numpy-only for the env's config
+    from .task import LeggedPickPlace
 
 KINDS = ("none", "base", "cube")
 TRIGGERS = ("start", *STAGES[:-1])
@@ -101,8 +105,8 @@ class Perturbation:
         self.steps_applied = 1
         return np.array([start_xy[0], start_xy[1] + self.along_table * self.options.distance, self.cube_yaw])
 
-    def apply(self, task, step: int) -> None:
-        """Apply to `task` (a `LeggedPickPlace`) what is due before control step `step`."""
+    def apply(self, task: LeggedPickPlace, step: int) -> None:
+        """Apply to `task` what is due before control step `step`."""
         delta = self.base_increment(step)
         if delta is not None:
             task.displace_base(delta)

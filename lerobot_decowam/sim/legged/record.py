@@ -13,8 +13,8 @@ the dataset's grid lands on control steps and a policy step is exactly two contr
 clean one (`command_noise`): demonstrations that show the way back from small errors.
 `--perturbation` applies one of `lerobot-eval`'s seeded perturbations (`perturbation`) to a
 seeded `--perturbed-fraction` of the episodes, and the expert, which replans from the true state,
-recovers: with `kind=cube,stage=grasp` the cube is taken from the gripper and the recording shows
-a failed grasp followed by a new one. Either option's episodes may fail; the exit status then
+recovers: with `kind=cube,stage=grasp` the cube is taken from the gripper after the lift and the
+recording shows a lost grasp followed by a new one. Either option's episodes may fail; the exit status then
 stays 0 and the summary counts the successes.
 """
 
@@ -50,7 +50,7 @@ def parse_size(text: str) -> tuple[int, int]:
     return height, width
 
 
-def parse_options(text: str, options: type, flag: str):
+def parse_options(text: str, options: type, flag: str) -> object:
     """'name=value,...' -> the dataclass `options` with those fields set; numbers where the default is one."""
     fields = {f.name: f for f in dataclasses.fields(options)}
     values: dict[str, object] = {}

@@ -4,7 +4,8 @@ At control step k (time t_k = k / CONTROL_HZ) the arm, gripper and base are samp
 cameras every `camera_every` steps, then command k is logged at t_k and applied until t_k+1;
 after the last command one more sensor sample closes the episode. Commands are rounded to
 float32 before they are applied, so the logged commands replay the episode bit for bit, unless
-`noise` perturbs what is executed (the log then holds the clean commands; see `command_noise`).
+`noise` perturbs what is executed (the log then holds the clean commands; see `command_noise`)
+or a `perturbation` moved the base or the cube.
 """
 
 from __future__ import annotations
@@ -64,9 +65,9 @@ def record_rollout(
     """
     if camera_every < 1:
         raise ValueError(f"camera_every must be a positive number of control steps, got {camera_every}.")
-    task.reset_episode(seed)
     if perturbation is not None and progress is None:
         raise ValueError("a perturbation is triggered by stages: pass `progress` with it.")
+    task.reset_episode(seed)
     if perturbation is not None:
         perturbation.reset(seed)
     if progress is not None:
