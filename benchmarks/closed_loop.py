@@ -309,6 +309,15 @@ def plot_curves(work: Path, name: str, curve: dict) -> None:
 FIGURES = REPO / "benchmarks" / "figures"
 
 
+def run_label(task: str, demonstrations: str) -> tuple[str, str]:
+    """(BENCHMARKS.md section, figure prefix) of a run; a clean run's are the task's and its variant's."""
+    from lerobot_decowam.sim.legged.env_config import TASKS
+
+    if demonstrations == "clean":
+        return task, TASKS[task]
+    return f"{task}:{demonstrations}", f"{TASKS[task]}_{demonstrations}"
+
+
 def markers(section: str) -> tuple[str, str]:
     """The comments around `section`'s part of BENCHMARKS.md: a task, or a task and its demonstrations."""
     return f"<!-- closed-loop:{section}:begin -->", f"<!-- closed-loop:{section}:end -->"
@@ -373,10 +382,7 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     Figures are named after the task's variant and the demonstrations (`short_act_failure.mp4`,
     `near_recovery_decowam_stage1_success.mp4`), so runs never overwrite each other's. Returns the table.
     """
-    from lerobot_decowam.sim.legged.env_config import TASKS
-
-    prefix = TASKS[task] if demonstrations == "clean" else f"{TASKS[task]}_{demonstrations}"
-    section = task if demonstrations == "clean" else f"{task}:{demonstrations}"
+    section, prefix = run_label(task, demonstrations)
     FIGURES.mkdir(exist_ok=True)
     table = results_table(work, names, curves, prefix)
     lines = ["", *table, ""]
@@ -405,8 +411,8 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
     parser.add_argument("--demonstrations", choices=("clean", "recovery"), default="clean", help="see RECOVERY")
     args = parser.parse_args()
-    suffix = "" if args.demonstrations == "clean" else f"_{args.demonstrations}"
-    args.work = args.work or REPO / "outputs" / "bench" / f"{args.task}{suffix}"
+    section, _ = run_label(args.task, args.demonstrations)
+    args.work = args.work or REPO / "outputs" / "bench" / section.replace(":", "_")
     wanted = set(args.models.split(","))
     names = [name for name, spec in MODELS.items() if spec["family"] in wanted or name in wanted]
     if not names:

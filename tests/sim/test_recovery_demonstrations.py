@@ -20,10 +20,14 @@ from .test_legged import python
 def test_command_noise_is_seeded_correlated_and_only_on_the_arm_and_base():
     noise = CommandNoise(arm=0.02, base=0.05, correlation_s=0.5)
     clean = np.linspace(0.0, 1.0, interface.DIM)
-    draws = np.stack([process(clean) - clean for process in [noise.process(3)] for _ in range(30_000)])
-    again = noise.process(3)
-    assert np.array_equal(draws[:50], np.stack([again(clean) - clean for _ in range(50)]))
-    assert not np.allclose(draws[:50], np.stack([noise.process(4)(clean) - clean for _ in range(50)]))
+
+    def draw(seed: int, steps: int) -> np.ndarray:
+        process = noise.process(seed)
+        return np.stack([process(clean) - clean for _ in range(steps)])
+
+    draws = draw(3, 30_000)
+    assert np.array_equal(draws[:50], draw(3, 50))
+    assert not np.allclose(draws[:50], draw(4, 50))
     # Stationary sizes per group; nothing on the gripper or the padding.
     assert draws[:, interface.ARM].std() == pytest.approx(0.02, rel=0.15)
     assert draws[:, interface.BASE].std() == pytest.approx(0.05, rel=0.15)
