@@ -44,7 +44,8 @@ demo: install
 # The closed-loop benchmark (hours; not part of CI): record, train, evaluate, rewrite BENCHMARKS.md.
 # `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU);
 # `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout, `DEMONSTRATIONS=recovery`
-# demonstrations that show a lost grasp and the expert's new attempt.
+# demonstrations that show a lost grasp and the expert's new attempt, `DEMONSTRATIONS=pushed` the base
+# pushed off its way to the docking pose and driven back.
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80

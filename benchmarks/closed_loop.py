@@ -1,7 +1,7 @@
 """The closed-loop benchmark on the simulated legged manipulator (`make bench`; hours on a 2-core CPU).
 
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
-        [--work outputs/bench/TASK] [--episodes 50] [--demos 80] [--demonstrations clean|recovery]
+        [--work outputs/bench/TASK] [--episodes 50] [--demos 80] [--demonstrations clean|recovery|pushed]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -18,8 +18,9 @@ A step whose output already exists is skipped, so an interrupted run continues w
 and `--models decowam` runs one family alone (about two hours); `--models` also takes model names
 (`decowam_stage1`). `--demonstrations recovery` records `RECOVERY` demonstrations instead: half
 of them have the cube taken from the gripper just after the lift, so the expert's new attempt
-is recorded, and every command is executed with small arm noise (`record --command-noise`). Its
-results go to their own BENCHMARKS.md section.
+is recorded, and every command is executed with small arm noise (`record --command-noise`);
+`--demonstrations pushed` records `PUSHED`: half of them have the base pushed off its way to the
+docking pose, and the expert drives back. Each set's results go to their own BENCHMARKS.md section.
 """
 
 from __future__ import annotations
@@ -57,6 +58,13 @@ STAGE1_STEPS, STAGE2_STEPS = 3000, 1000
 # 0.05 m/s makes it fail (1 of 8).
 RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05", "--perturbed-fraction", "0.5",
             "--command-noise", "arm=0.01,correlation_s=0.5"]  # fmt: skip
+# Demonstrations that show the base coming back to its docking pose: in a seeded half of them the
+# base is pushed 5 cm in a seeded direction and turned 0.04 rad, 0.5 s after the cube entered its
+# reach region, and the expert drives back. The size is that of the docking errors the models make
+# (they stop 3-5 cm closer than the expert and up to 0.04 rad off); the expert completes 8 of 8.
+PUSHED = ["--perturbation", "kind=base,stage=approach,delay_s=0.5,distance=0.05,yaw=0.04,duration_s=0.4",
+          "--perturbed-fraction", "0.5"]  # fmt: skip
+DEMONSTRATIONS = {"clean": [], "recovery": RECOVERY, "pushed": PUSHED}
 MODELS = {
     "decowam_stage1": {"family": "decowam", "args": [*DECOWAM, f"--steps={STAGE1_STEPS}"]},
     "decowam_stage1_control": {
@@ -405,11 +413,13 @@ def main() -> None:
     parser.add_argument("--task", default="PickPlaceShort-v0", choices=tuple(TASKS), help="armdog_sim task")
     parser.add_argument("--models", default="decowam,act,diffusion", help="comma-separated model families or names")
     parser.add_argument(
-        "--work", type=Path, default=None, help="default: outputs/bench/<task>, <task>_recovery for recovery"
+        "--work", type=Path, default=None, help="default: outputs/bench/<task>, <task>_<demonstrations> for others"
     )
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
     parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
-    parser.add_argument("--demonstrations", choices=("clean", "recovery"), default="clean", help="see RECOVERY")
+    parser.add_argument(
+        "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY and PUSHED"
+    )
     args = parser.parse_args()
     section, _ = run_label(args.task, args.demonstrations)
     args.work = args.work or REPO / "outputs" / "bench" / section.replace(":", "_")
@@ -418,7 +428,7 @@ def main() -> None:
     if not names:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
-    data = record(args.work, TASKS[args.task], args.demos, RECOVERY if args.demonstrations == "recovery" else [])
+    data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations])
     seconds = {name: train(args.work, data, name) for name in names}
     for name in names:
         evaluate(args.work, name, args.episodes, args.task)

@@ -23,6 +23,9 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     task = "--env.task=PickPlaceShort-v0 --env.episode_length=450".split()
     _, nominal = expert_eval(tmp_path / "nominal", *task)
     assert nominal["success"] and nominal["docked"] and nominal["coordinated"]
+    # Where it docked: the cube about 0.85-0.88 m ahead (the layout's docking distance), square to it.
+    ahead, side, heading = nominal["dock_offset"]
+    assert 0.84 < ahead < 0.89 and abs(side) < 0.01 and abs(heading) < 0.02
 
     # Pushed 10 cm while it lifts the cube: the grasp fails, it lets go, docks again and succeeds later.
     push = ["--env.perturbation.kind=base", "--env.perturbation.stage=grasp"]
@@ -42,6 +45,11 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     tables = json.loads((out / "measures.json").read_text())
     assert tables["table_vii_b"]["expert"] == {"BD-SR": 100.0, "WBCM-SR": 100.0, "BDP-SR": 100.0, "AR-SR": 100.0}
     assert tables["episodes"]["expert"] == {"none": 1, "base": 1, "cube": 1}
+    # The docking pose is that of the unperturbed episode alone.
+    assert tables["docking"]["expert"]["docked"] == 1
+    assert tables["docking"]["expert"]["ahead_m"] == pytest.approx(ahead)
+    assert tables["docking"]["expert"]["ahead_sd_m"] == 0.0
+    assert "Docking pose" in (out / "measures.md").read_text()
     capsys.readouterr()
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from lerobot_decowam.sim.legged.errors import SimOptionError
-from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, in_reach
+from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, cube_from_base, in_reach
 from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
 from lerobot_decowam.sim.legged.progress import STAGES
 
@@ -26,11 +26,18 @@ def test_the_reach_region_is_ahead_of_the_base_within_its_tolerances():
     # The same geometry rotated: a base facing +y with the cube ahead of it.
     assert in_reach(np.array([0.0, -0.86, np.pi / 2]), cube, OPTIONS)
     assert not in_reach(np.array([0.0, -0.86, 0.0]), cube, OPTIONS)
+    # The cube 5 cm to the base's left: a positive side offset, and the base turned right of its bearing.
+    ahead, side, heading = cube_from_base(np.array([-0.86, -0.05, 0.0]), cube)
+    assert (ahead, side) == pytest.approx((0.86, 0.05)) and heading == pytest.approx(-np.arctan2(0.05, 0.86))
+    assert cube_from_base(np.array([0.0, -0.86, np.pi / 2]), cube) == pytest.approx((0.86, 0.0, 0.0))
+
+
+CUBE = np.zeros(2)  # the cube at the world origin
 
 
 def feed(monitor, steps):
     for conditions, base, velocity in steps:
-        monitor.update(conditions, np.asarray(base, dtype=float), velocity)
+        monitor.update(conditions, np.asarray(base, dtype=float), velocity, CUBE)
 
 
 def test_an_orderly_episode_docks_keeps_still_and_counts_as_coordinated():
@@ -50,6 +57,7 @@ def test_an_orderly_episode_docks_keeps_still_and_counts_as_coordinated():
     record = monitor.record()
     assert record["success"] and record["docked"] and record["coordinated"]
     assert record["dock_time_s"] == pytest.approx(2 / 30)
+    assert record["dock_offset"] == pytest.approx([0.86, 0.0, 0.0])  # where it stopped, not where it drifted
     assert list(record["stage_times_s"]) == list(STAGES)
     assert list(record["stage_times_s"].values()) == pytest.approx([step / 30 for step in (1, 4, 5, 6, 7)])
     assert record["completion_time_s"] == pytest.approx(7 / 30)
@@ -82,7 +90,7 @@ def test_a_grasp_without_stopping_is_no_docking_and_stages_only_count_in_order()
     ])  # fmt: skip
     record = monitor.record()
     assert not record["success"] and record["completion_time_s"] is None
-    assert not record["docked"] and not record["coordinated"]
+    assert not record["docked"] and not record["coordinated"] and record["dock_offset"] is None
     assert monitor.stages.reached == 2
 
 

@@ -124,7 +124,10 @@ class LeggedPickPlaceEnv(gym.Env):
     def _update_monitor(self) -> int:
         task = self._task
         reached = self._monitor.update(
-            task.stage_conditions(self._monitor.options), task.base_pose_xy_yaw(), task.base_velocity()
+            task.stage_conditions(self._monitor.options),
+            task.base_pose_xy_yaw(),
+            task.base_velocity(),
+            task.cube_pose()[:2],
         )
         self._perturbation.arm(self._monitor.stages.first_step)
         return reached

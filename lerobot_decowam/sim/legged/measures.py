@@ -16,6 +16,8 @@ simulator exposes at every control step (`docs/closed_loop_measures.md` has the 
   lifts) and from the placement to the release. The phase that needs both to move together is
   the transport stage itself (the base carries the held cube), which success includes.
 - **BDP and AR** are success under a base or cube perturbation (`perturbation`).
+- **docking pose**: where the cube is seen from the base at the docking step (`cube_from_base`),
+  recorded per episode as `dock_offset`.
 
 Stages are ordered and cumulative (`progress.StageTracker`); success is the last of them, so
 the env's `is_success` and every table agree.
@@ -61,17 +63,26 @@ def wrap(angle: float) -> float:
     return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
-def in_reach(base: np.ndarray, cube_xy: np.ndarray, options: MeasureOptions) -> bool:
-    """Whether the cube at world `cube_xy` is in the reach region of the base at world (x, y, yaw) `base`."""
+def cube_from_base(base: np.ndarray, cube_xy: np.ndarray) -> tuple[float, float, float]:
+    """(ahead, side, heading error) of the cube at world `cube_xy` seen from the base at world (x, y, yaw).
+
+    `ahead` and `side` (m) are along and across the base's heading (side positive to its left);
+    the heading error (rad) is the base's yaw minus the bearing to the cube.
+    """
     x, y, yaw = base
     dx, dy = cube_xy[0] - x, cube_xy[1] - y
     ahead = np.cos(yaw) * dx + np.sin(yaw) * dy
     side = -np.sin(yaw) * dx + np.cos(yaw) * dy
-    bearing = np.arctan2(dy, dx)
+    return float(ahead), float(side), wrap(yaw - np.arctan2(dy, dx))
+
+
+def in_reach(base: np.ndarray, cube_xy: np.ndarray, options: MeasureOptions) -> bool:
+    """Whether the cube at world `cube_xy` is in the reach region of the base at world (x, y, yaw) `base`."""
+    ahead, side, heading = cube_from_base(base, cube_xy)
     return bool(
         options.reach_min <= ahead <= options.reach_max
         and abs(side) <= options.reach_lateral
-        and abs(wrap(yaw - bearing)) <= options.reach_heading
+        and abs(heading) <= options.reach_heading
     )
 
 
@@ -94,8 +105,10 @@ class _Phase:
 class EpisodeMonitor:
     """Stages, docking and static-phase drift of one episode, fed once per control step.
 
-    `update(conditions, base, velocity)`: `conditions` per stage of `STAGES` judged alone (the
-    first is `in_reach`), `base` the world (x, y, yaw), `velocity` the body-frame (vx, vy, wz).
+    `update(conditions, base, velocity, cube_xy)`: `conditions` per stage of `STAGES` judged alone
+    (the first is `in_reach`), `base` the world (x, y, yaw), `velocity` the body-frame (vx, vy, wz),
+    `cube_xy` the cube's world (x, y). Where the base docked is kept as `cube_from_base` at the
+    docking step: the arm's reach to the cube starts from there.
     """
 
     def __init__(self, options: MeasureOptions, control_hz: int):
@@ -107,9 +120,10 @@ class EpisodeMonitor:
     def reset(self) -> None:
         self.stages.reset()
         self.dock_step: int | None = None
+        self.dock_offset: tuple[float, float, float] | None = None
         self.phases: dict[str, _Phase] = {}
 
-    def update(self, conditions: Sequence[bool], base: np.ndarray, velocity: np.ndarray) -> int:
+    def update(self, conditions: Sequence[bool], base: np.ndarray, velocity: np.ndarray, cube_xy: np.ndarray) -> int:
         step = self.stages.steps
         before = self.stages.reached
         reached = self.stages.update(conditions)
@@ -117,6 +131,7 @@ class EpisodeMonitor:
         stopped = stopped and abs(velocity[2]) < self.options.stopped_yaw_rate
         if self.dock_step is None and before <= GRASP and conditions[0] and stopped:
             self.dock_step = step
+            self.dock_offset = cube_from_base(base, cube_xy)
             self.phases["grasp"] = _Phase(base)
         if before <= PLACEMENT < reached:
             self.phases["place"] = _Phase(base)
@@ -153,6 +168,7 @@ class EpisodeMonitor:
             "completion_time_s": stage_times["success"],
             "docked": self.dock_step is not None,
             "dock_time_s": self.seconds(self.dock_step),
+            "dock_offset": None if self.dock_offset is None else list(self.dock_offset),
             "drift": drift,
             "coordinated": bool(coordinated),
             "measure_options": asdict(self.options),

@@ -72,6 +72,25 @@ def completion(records: list[dict]) -> dict[str, float | None]:
     }
 
 
+def docking_pose(records: list[dict]) -> dict[str, float | int | None]:
+    """Where the base docked: the cube's distance ahead of it (mean and standard deviation, m) and
+    the mean absolute side offset (m) and heading error (rad), over the docked episodes.
+
+    The arm's reach starts from this pose, so a base that docks a few centimetres off the
+    expert's pose misses the grasp however well the arm replays the demonstrations.
+    """
+    offsets = np.array([record["dock_offset"] for record in records if record.get("dock_offset")])
+    if not len(offsets):
+        return {"docked": 0, "ahead_m": None, "ahead_sd_m": None, "side_m": None, "heading_rad": None}
+    return {
+        "docked": len(offsets),
+        "ahead_m": float(offsets[:, 0].mean()),
+        "ahead_sd_m": float(offsets[:, 0].std()),
+        "side_m": float(np.abs(offsets[:, 1]).mean()),
+        "heading_rad": float(np.abs(offsets[:, 2]).mean()),
+    }
+
+
 def robustness_rates(by_kind: dict[str, list[dict]]) -> dict[str, float | None]:
     """Table VII(b) for one model from its records per perturbation kind; `None` where not evaluated."""
     rates: dict[str, float | None] = dict.fromkeys(RATES)
@@ -89,7 +108,9 @@ def _cell(value: float | None, digits: int = 1) -> str:
     return "" if value is None else f"{value:.{digits}f}"
 
 
-def markdown_tables(table_a: dict[str, dict], table_b: dict[str, dict], episodes: dict[str, dict[str, int]]) -> str:
+def markdown_tables(
+    table_a: dict[str, dict], table_b: dict[str, dict], episodes: dict[str, dict[str, int]], docking: dict[str, dict]
+) -> str:
     lines = [
         "Table VII(a)",
         "",
@@ -105,6 +126,16 @@ def markdown_tables(table_a: dict[str, dict], table_b: dict[str, dict], episodes
     lines.append("|---|" + "---:|" * len(RATES))
     for name, row in table_b.items():
         lines.append(f"| {name} | " + " | ".join(_cell(row[r]) for r in RATES) + " |")
+    docked = {name: row for name, row in docking.items() if row["docked"]}
+    if docked:
+        lines += ["", "Docking pose (the cube seen from the docked base)", ""]
+        lines += ["| model | docked episodes | ahead (m) | ahead, sd (m) | abs side (m) | abs heading (rad) |"]
+        lines.append("|---|---:|---:|---:|---:|---:|")
+        for name, row in docked.items():
+            lines.append(
+                f"| {name} | {row['docked']} | {row['ahead_m']:.3f} | {row['ahead_sd_m']:.3f} | "
+                f"{row['side_m']:.3f} | {row['heading_rad']:.3f} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -115,10 +146,11 @@ def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> st
     table_a = {name: completion(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     table_b = {name: robustness_rates(kinds) for name, kinds in by_model.items()}
     episodes = {name: {kind: len(records) for kind, records in kinds.items()} for name, kinds in by_model.items()}
-    text = markdown_tables(table_a, table_b, episodes)
+    docking = {name: docking_pose(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    text = markdown_tables(table_a, table_b, episodes, docking)
     (output / "measures.md").write_text(text)
     (output / "measures.json").write_text(
-        json.dumps({"episodes": episodes, "table_vii_a": table_a, "table_vii_b": table_b}, indent=2)
+        json.dumps({"episodes": episodes, "table_vii_a": table_a, "table_vii_b": table_b, "docking": docking}, indent=2)
     )
     charted = {name: {r: row[r] or 0.0 for r in RATES} for name, row in table_b.items()}
     plot_stage_rates(charted, RATES, output / "measures.png", ylabel="success rate (%)")
