@@ -86,6 +86,13 @@ class DecowamConfig(FastWAMConfig):
     action_video_freq_ratio: int = 6
     arm_indices: list[int] | None = None
     base_indices: list[int] | None = None
+    # The model's action and state widths where a backbone fixes them wider than the data (LeRobot
+    # pi0's `max_action_dim` and `max_state_dim`). Narrower data is zero-padded to them inside the
+    # model, after normalization; the action loss skips the padding and the samplers hold it at
+    # zero, so the data's width is kept everywhere outside the backbone. Left `None`: the data's
+    # widths in Stage 1, the backbone's in Stage 2.
+    max_action_dim: int | None = None
+    max_state_dim: int | None = None
 
     # Filled from the preset when left unset.
     image_size: tuple[int, int] | None = None
@@ -176,6 +183,7 @@ class DecowamConfig(FastWAMConfig):
             self.video_dit_config = preset.video_dit
         if self.action_dit_config is None:
             self.action_dit_config = preset.action_dit
+        self._size_experts()
         # Only Stage 1 initialises from the public FastWAM base; Stage 2 loads `backbone_path`.
         if self.base_model_id is None and self.stage == 1 and self.pretrained_path is None:
             self.base_model_id = preset.base_model_id
@@ -220,11 +228,50 @@ class DecowamConfig(FastWAMConfig):
             setattr(self, name, getattr(found, name))
         if "action_dim" in self._from_dataset:
             # The preset sized the experts for the provisional width; the dataset's replaces it.
-            for dit in (self.video_dit_config, self.action_dit_config):
-                if "action_dim" in dit:
-                    dit["action_dim"] = self.action_dim
+            self._size_experts()
         self._from_dataset = set()
         logger.info("DECOWAM interface: %s.", found.describe(self))
+
+    @property
+    def model_action_dim(self) -> int:
+        """The backbone's action width: `max_action_dim`, or the data's."""
+        return self.max_action_dim if self.max_action_dim is not None else self.action_dim
+
+    @property
+    def model_state_dim(self) -> int | None:
+        """The backbone's state width (`None` without a state input): `max_state_dim`, or the data's."""
+        if self.proprio_dim is None:
+            return None
+        return self.max_state_dim if self.max_state_dim is not None else self.proprio_dim
+
+    def _size_experts(self) -> None:
+        for dit in (self.video_dit_config, self.action_dit_config):
+            if "action_dim" in dit:
+                dit["action_dim"] = self.model_action_dim
+
+    @_config_errors
+    def adopt_backbone_widths(self, backbone_config: dict[str, Any]) -> None:
+        """Stage 2: size the model as the backbone (`config.json` of a DECOWAM or FastWAM checkpoint).
+
+        Data narrower than the backbone is padded to it; wider data, or widths that contradict
+        the backbone's, are one sentence each.
+        """
+        action = int(backbone_config.get("action_dit_config", {}).get("action_dim", backbone_config["action_dim"]))
+        state = backbone_config.get("max_state_dim") or backbone_config.get("proprio_dim")
+        for name, theirs in (("max_action_dim", action), ("max_state_dim", state)):
+            ours = getattr(self, name)
+            if ours is not None and ours != theirs:
+                raise ValueError(f"`{name}`={ours}, but the backbone's is {theirs}; Stage 2 keeps the backbone's.")
+        self.max_action_dim = action
+        self.max_state_dim = None if state is None else int(state)
+        self._size_experts()
+        self._validate_widths()
+        if self.action_dim < action or (self.proprio_dim or 0) < (self.max_state_dim or 0):
+            logger.info(
+                "DECOWAM: the data's %d-D action and %s state are zero-padded to the backbone's %d-D and %s.",
+                self.action_dim, f"{self.proprio_dim}-D" if self.proprio_dim else "no",
+                action, f"{state}-D" if state else "none",
+            )  # fmt: skip
 
     @_config_errors
     def validate_features(self) -> None:
@@ -251,7 +298,20 @@ class DecowamConfig(FastWAMConfig):
             raise ValueError(f"`simulated_latency_s` must be >= 0 seconds, got {self.simulated_latency_s}.")
         if self.video_dit_config.get("action_conditioned", False):
             raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")
+        self._validate_widths()
         self._validate_channel_roles()
+
+    def _validate_widths(self) -> None:
+        if self.max_action_dim is not None and self.max_action_dim < self.action_dim:
+            raise ValueError(
+                f"The data's {self.action_dim}-D action does not fit `max_action_dim`={self.max_action_dim}; "
+                "the model may be wider than the data, never narrower."
+            )
+        if self.max_state_dim is not None and self.proprio_dim is not None and self.max_state_dim < self.proprio_dim:
+            raise ValueError(
+                f"The data's {self.proprio_dim}-D state does not fit `max_state_dim`={self.max_state_dim}; "
+                "the model may be wider than the data, never narrower."
+            )
 
     def _validate_channel_roles(self) -> None:
         for name in ("arm_indices", "base_indices"):

@@ -102,7 +102,9 @@ class DecowamPolicy(FastWAMPolicy):
             text_encoder=text_encoder,
             tokenizer=build_tokenizer(config.text_encoder_kind, config.tokenizer_model_id, config.tokenizer_max_len),
             text_dim=int(config.video_dit_config["text_dim"]),
-            proprio_dim=config.proprio_dim,
+            proprio_dim=config.model_state_dim,
+            action_channels=config.action_dim,
+            state_channels=config.proprio_dim,
             device=device,
             torch_dtype=dtype,
             video_train_shift=float(config.video_scheduler["train_shift"]),
@@ -123,6 +125,7 @@ class DecowamPolicy(FastWAMPolicy):
         """Resolve `config.backbone_path` (recording its revision) and check its architecture and VAE."""
         backbone_dir, config.backbone_revision = resolve_backbone_dir(config.backbone_path, config.backbone_revision)
         backbone_config = read_backbone_config(backbone_dir)
+        config.adopt_backbone_widths(backbone_config)
         check_architecture(backbone_config, config)
         theirs = backbone_config.get("vae_sha256")
         if theirs is not None and config.vae_sha256 is not None and theirs != config.vae_sha256:

@@ -15,6 +15,7 @@ from typing import Any
 
 import torch
 from lerobot.policies.fastwam.wan import FastWAM
+from torch.nn import functional
 
 from .action_guidance import ChunkGuidance, plain_flow
 from .paths import Conditioning, DecowamPaths
@@ -32,11 +33,32 @@ def _adapt_video_tokens(adapters, layer_index: int, module, args, kwargs, output
 
 
 class DecowamWorldModel(FastWAM):
-    """FastWAM plus `paths` (a `DecowamPaths`; all paths `None` in Stage 1)."""
+    """FastWAM plus `paths` (a `DecowamPaths`; all paths `None` in Stage 1).
 
-    def __init__(self, *, paths: DecowamPaths, **fastwam_kwargs: Any) -> None:
+    The backbone's widths (`action_expert.action_dim`, `proprio_dim`) may exceed the data's
+    (`action_channels`, `state_channels`): a pretrained backbone fixes them. Actions and states
+    then enter and leave this class at the data's widths; the backbone sees them zero-padded
+    (`_padded`), the action loss skips the padding, and the samplers hold it on its known path.
+    """
+
+    def __init__(
+        self,
+        *,
+        paths: DecowamPaths,
+        action_channels: int | None = None,
+        state_channels: int | None = None,
+        **fastwam_kwargs: Any,
+    ) -> None:
         super().__init__(**fastwam_kwargs)
         self.paths = paths.to(self.device)
+        self.action_channels = self.action_expert.action_dim if action_channels is None else int(action_channels)
+        self.state_channels = self.proprio_dim if state_channels is None else int(state_channels)
+        if self.action_channels > self.action_expert.action_dim:
+            raise ValueError(
+                f"{self.action_channels} action channels do not fit the backbone's {self.action_expert.action_dim}."
+            )
+        if self.state_channels is not None and self.proprio_dim is not None and self.state_channels > self.proprio_dim:
+            raise ValueError(f"{self.state_channels} state channels do not fit the backbone's {self.proprio_dim}.")
         self._cached_latents: torch.Tensor | None = None
         self._action_step = self._action_flow  # `compile_action_step` replaces it
         if paths.adapters is not None:
@@ -131,10 +153,47 @@ class DecowamWorldModel(FastWAM):
             return self._cached_latents
         return super()._encode_video_latents(video_tensor, *args, **kwargs)
 
+    # ---- data narrower than the backbone ------------------------------------------------------
+
+    @staticmethod
+    def _padded(tensor: torch.Tensor | None, width: int | None) -> torch.Tensor | None:
+        """`tensor [..., w]` with zero channels appended up to `width` (the backbone's)."""
+        if tensor is None or width is None or tensor.shape[-1] >= width:
+            return tensor
+        return functional.pad(tensor, (0, width - tensor.shape[-1]))
+
+    def _known_padding(self, flow: torch.Tensor, noise: torch.Tensor) -> torch.Tensor:
+        """`flow [B, K, A]` with the padding channels' velocity set to its exact value.
+
+        Training noises the padding's zeros like any channel, x_sigma = sigma * noise, whose
+        velocity is `noise` itself: holding the padding on that path keeps the real channels'
+        inputs as training saw them, and the padding ends at zero.
+        """
+        if self.action_channels == flow.shape[-1]:
+            return flow
+        flow = flow.clone()
+        flow[..., self.action_channels :] = noise[..., self.action_channels :]
+        return flow
+
+    def _compute_training_action_loss(self, inputs, pred_action, target_action, timestep_action):
+        # The padding carries no action: FastWAM's mean over channels would dilute the real ones by it.
+        channels = self.action_channels
+        return super()._compute_training_action_loss(
+            inputs, pred_action[..., :channels], target_action[..., :channels], timestep_action
+        )
+
     def training_loss(self, sample: dict[str, Any], tiled: bool = False) -> tuple[torch.Tensor, dict[str, float]]:
-        """lambda_v L_video + lambda_a L_action (+ the paths' losses), with every term in the metrics."""
-        inputs = self.build_inputs(sample, tiled=tiled)
+        """lambda_v L_video + lambda_a L_action (+ the paths' losses), with every term in the metrics.
+
+        `sample["action"]` and `sample["proprio"]` are at the data's widths.
+        """
         state = _current_state(sample.get("proprio"))
+        sample = {
+            **sample,
+            "action": self._padded(sample.get("action"), self.action_expert.action_dim),
+            "proprio": self._padded(sample.get("proprio"), self.proprio_dim),
+        }
+        inputs = self.build_inputs(sample, tiled=tiled)
         targets = self._sample_training_targets(inputs)
         latents = inputs["input_latents"]
         cond = self.condition(latents[:, :, :1], state, inputs["context"], inputs["context_mask"])
@@ -157,9 +216,8 @@ class DecowamWorldModel(FastWAM):
             "loss_action": self.loss_lambda_action * loss_action.item(),
         }
         if self.paths.future is not None or self.paths.base_arm is not None:
-            aux, aux_metrics = self.paths.losses(
-                cond, latents[:, :, 1:], state, inputs["action"], inputs["action_is_pad"]
-            )
+            actions = inputs["action"][..., : self.action_channels]
+            aux, aux_metrics = self.paths.losses(cond, latents[:, :, 1:], state, actions, inputs["action_is_pad"])
             total = total + aux
             metrics.update(aux_metrics)
         return total, metrics
@@ -184,7 +242,8 @@ class DecowamWorldModel(FastWAM):
         context_mask = context_mask.to(device=self.device, dtype=torch.bool)
         if state is not None:
             state = state.to(device=self.device, dtype=self.torch_dtype)
-            context, context_mask = self._append_proprio_to_context(context, context_mask, state)
+            padded = self._padded(state, self.proprio_dim)
+            context, context_mask = self._append_proprio_to_context(context, context_mask, padded)
         elif self.proprio_encoder is not None:
             raise ValueError("This model was trained with proprio: `observation.state` is required.")
         cond = self.condition(first_latents, state, context, context_mask)
@@ -214,7 +273,8 @@ class DecowamWorldModel(FastWAM):
         rand_device: str = "cpu",
         guidance: ChunkGuidance | None = None,
     ) -> torch.Tensor:
-        """Batched action chunk `[B, K, A]`: one cached pass over the first frame, then action-only steps.
+        """Batched action chunk `[B, K, A]` at the data's width: one cached pass over the first frame, then
+        action-only steps.
 
         With `guidance`, each step's action velocity is steered toward the previous chunk (RTC).
         """
@@ -232,6 +292,7 @@ class DecowamWorldModel(FastWAM):
             video_attention_mask=attention_mask[:video_seq_len, :video_seq_len],
         )
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
+        noise = actions
         timesteps, deltas = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
         guided = plain_flow if guidance is None else guidance.flow
         for step_t, delta in zip(timesteps, deltas, strict=True):
@@ -243,8 +304,8 @@ class DecowamWorldModel(FastWAM):
                 )
 
             flow = guided(velocity, actions, self._sigma(self.infer_action_scheduler, step_t))
-            actions = self.infer_action_scheduler.step(flow, delta, actions)
-        return actions.float()
+            actions = self.infer_action_scheduler.step(self._known_padding(flow, noise), delta, actions)
+        return actions[..., : self.action_channels].float()
 
     def _action_flow(self, actions, timestep, context, context_mask, cond, kv_cache, attention_mask, video_seq_len):
         """The action velocity `[B, K, A]` of one cached step: the part of `sample_actions` run every step."""
@@ -294,6 +355,7 @@ class DecowamWorldModel(FastWAM):
         batch, channels, _, height, width = first_latents.shape
         latent_frames = (num_video_frames - 1) // int(self.vae.temporal_downsample_factor) + 1
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
+        noise = actions
         # Its own stream: drawing it from `seed` too would repeat the action noise in its first values.
         video_seed = None if seed is None else seed + 1
         video = self._noise((batch, channels, latent_frames, height, width), video_seed, rand_device)
@@ -312,11 +374,11 @@ class DecowamWorldModel(FastWAM):
 
             flow_action = guided(velocity, actions, self._sigma(self.infer_action_scheduler, t_action))
             video = self.infer_video_scheduler.step(flows["video"], d_video, video)
-            actions = self.infer_action_scheduler.step(flow_action, d_action, actions)
+            actions = self.infer_action_scheduler.step(self._known_padding(flow_action, noise), d_action, actions)
             video[:, :, :1] = first_latents
         frames = self.vae.decode(video).float()  # [B, 3, T, H, W] in [-1, 1]
         frames = ((frames + 1.0) / 2.0).clamp(0.0, 1.0).permute(0, 2, 1, 3, 4)
-        return frames, actions.float()
+        return frames, actions[..., : self.action_channels].float()
 
 
 def _current_state(proprio: torch.Tensor | None) -> torch.Tensor | None:

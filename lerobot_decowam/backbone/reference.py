@@ -18,8 +18,11 @@ CONFIG_FILE = "config.json"
 # The saved preprocessor and its normalizer statistics, which Stage 2 normalizes with.
 PREPROCESSOR_FILES = "policy_preprocessor*"
 BACKBONE_TYPES = ("decowam", "fastwam")
-# Architecture fields a backbone must share with the Stage-2 config that loads it.
-ARCHITECTURE_FIELDS = ("action_dim", "proprio_dim", "video_dit_config", "action_dit_config")
+# Architecture fields a backbone must share with the Stage-2 config that loads it (the model's
+# widths are the backbone's by construction: `DecowamConfig.adopt_backbone_widths`).
+ARCHITECTURE_FIELDS = ("video_dit_config", "action_dit_config")
+# The data's widths: those of the backbone's own statistics, which Stage 2 normalizes with by default.
+DATA_WIDTH_FIELDS = ("action_dim", "proprio_dim")
 # The frozen parts a DECOWAM backbone was trained with; Stage 2 must see the same latents and contexts.
 FROZEN_PART_FIELDS = ("vae_kind", "vae_model_id", "text_encoder_kind", "text_encoder_model_id", "tokenizer_max_len")
 # What the backbone was trained to read and predict; Stage 2 must feed and supervise it the same way.
@@ -82,6 +85,15 @@ def check_architecture(backbone_config: dict, config) -> None:
                     )
         elif theirs != ours:
             raise ValueError(f"Backbone has {name}={theirs}, but this config has {ours}.")
+    if config.stage2_normalization == "backbone":
+        for name in DATA_WIDTH_FIELDS:
+            theirs, ours = backbone_config.get(name), getattr(config, name)
+            if theirs != ours:
+                raise ValueError(
+                    f"Backbone was trained with {name}={theirs}, but this dataset has {ours}; its statistics do not "
+                    "apply: for another embodiment pass --policy.stage2_normalization=dataset (narrower data is "
+                    "padded to the backbone's width)."
+                )
     for name, what in INTERFACE_FIELDS.items():
         theirs, ours = _normalize(backbone_config.get(name)), _normalize(getattr(config, name))
         if theirs != ours:
