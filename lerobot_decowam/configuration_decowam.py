@@ -256,8 +256,15 @@ class DecowamConfig(FastWAMConfig):
         Data narrower than the backbone is padded to it; wider data, or widths that contradict
         the backbone's, are one sentence each.
         """
-        action = int(backbone_config.get("action_dit_config", {}).get("action_dim", backbone_config["action_dim"]))
+        action = int((backbone_config.get("action_dit_config") or {}).get("action_dim", backbone_config["action_dim"]))
         state = backbone_config.get("max_state_dim") or backbone_config.get("proprio_dim")
+        if (state is None) != (self.proprio_dim is None):
+            theirs = "no state" if state is None else f"a {state}-D state"
+            ours = "none" if self.proprio_dim is None else f"a {self.proprio_dim}-D one"
+            raise ValueError(
+                f"The backbone reads {theirs} but this config gives it {ours}; a frozen backbone needs the inputs "
+                "it was trained with (`proprio_dim=0` leaves a dataset's state out)."
+            )
         for name, theirs in (("max_action_dim", action), ("max_state_dim", state)):
             ours = getattr(self, name)
             if ours is not None and ours != theirs:

@@ -22,7 +22,13 @@ def narrow_config(**overrides):
     }
     output = {"action": PolicyFeature(type=FeatureType.ACTION, shape=(WIDTH,))}
     return tiny_config(
-        action_dim=WIDTH, proprio_dim=WIDTH, input_features=features, output_features=output, **overrides
+        **{
+            "action_dim": WIDTH,
+            "proprio_dim": WIDTH,
+            "input_features": features,
+            "output_features": output,
+            **overrides,
+        }
     )
 
 
@@ -98,6 +104,9 @@ def test_stage2_on_a_narrower_embodiment_pads_to_its_backbone(stage1_dir, tmp_pa
 def test_a_model_narrower_than_its_data_is_one_sentence(stage1_dir):
     with pytest.raises(DecowamConfigError, match=r"2-D action does not fit `max_action_dim`=1"):
         narrow_config(max_action_dim=1)
+    with pytest.raises(DecowamConfigError, match=r"reads a 14-D state but this config gives it none"):
+        DecowamPolicy(narrow_config(stage=2, backbone_path=str(stage1_dir), proprio_dim=0,
+                                    stage2_normalization="dataset"))  # fmt: skip
     with pytest.raises(DecowamConfigError, match=r"`max_action_dim`=16, but the backbone's is 14"):
         DecowamPolicy(narrow_config(stage=2, backbone_path=str(stage1_dir), max_action_dim=16,
                                     stage2_normalization="dataset"))  # fmt: skip
