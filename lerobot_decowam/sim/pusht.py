@@ -1,12 +1,15 @@
-"""Record a small PushT dataset locally (no Hub download) with a scripted pusher.
+"""Record a PushT dataset locally (no Hub download): a noisy scripted pusher, or the planning expert.
 
-The pusher drives the agent to a point behind the T block, then through it, with
-a little noise. The dataset's keys match `lerobot-eval --env.type=pusht`:
-`observation.image` (96x96), `observation.state` (agent x, y) and `action` (target x, y).
+The scripted pusher drives the agent to a point behind the T block, then through it, with
+a little noise: enough to run LeRobot's loops, it rarely succeeds. `record_expert_dataset`
+records the episodes of `pusht_expert`'s planner that succeed. The dataset's keys match
+`lerobot-eval --env.type=pusht`: `observation.image` (96x96), `observation.state` (agent x, y)
+and `action` (target x, y).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +19,11 @@ from .recording import record_rollouts
 
 FPS = 10
 TASK = "push the T onto the target"
+FEATURES = {
+    "observation.image": {"dtype": "video", "shape": (96, 96, 3), "names": ["height", "width", "channels"]},
+    "observation.state": {"dtype": "float32", "shape": (2,), "names": ["agent_x", "agent_y"]},
+    "action": {"dtype": "float32", "shape": (2,), "names": ["target_x", "target_y"]},
+}
 
 
 def _scripted_action(env, rng: np.random.Generator, step: int) -> np.ndarray:
@@ -36,12 +44,7 @@ def record_pusht_dataset(
     import gym_pusht  # noqa: F401  (registers the environment)
     import gymnasium as gym
 
-    features = {
-        "observation.image": {"dtype": "video", "shape": (96, 96, 3), "names": ["height", "width", "channels"]},
-        "observation.state": {"dtype": "float32", "shape": (2,), "names": ["agent_x", "agent_y"]},
-        "action": {"dtype": "float32", "shape": (2,), "names": ["target_x", "target_y"]},
-    }
-    dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=features, root=root, robot_type="pusht")
+    dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=FEATURES, root=root, robot_type="pusht")
     env = gym.make("gym_pusht/PushT-v0", obs_type="pixels_agent_pos", render_mode="rgb_array")
     rng = np.random.default_rng(seed)
     return record_rollouts(
@@ -57,3 +60,60 @@ def record_pusht_dataset(
         },
         task=TASK,
     )
+
+
+@dataclass(frozen=True)
+class Recording:
+    root: Path
+    kept: int  # episodes written
+    attempted: int  # seeds tried
+
+
+def record_expert_dataset(
+    root: str | Path,
+    episodes: int = 1,
+    seed: int = 0,
+    repo_id: str = "local/pusht_expert",
+    max_attempts: int | None = None,
+    progress: bool = False,
+) -> Recording:
+    """Write `episodes` successful expert episodes to a LeRobotDataset at `root`.
+
+    Seeds `seed`, `seed + 1`, ... are tried in order, at most `max_attempts` (default `2 * episodes`).
+    An episode ends at the step the env reports success, as in `lerobot-eval`, and is dropped if it
+    does not succeed within the env's 300 steps.
+    """
+    import gym_pusht  # noqa: F401  (registers the environment)
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    from .pusht_expert import expert_episode
+
+    max_attempts = 2 * episodes if max_attempts is None else max_attempts
+    dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=FEATURES, root=root, robot_type="pusht")
+    env = gym.make("gym_pusht/PushT-v0", obs_type="pixels_agent_pos", render_mode="rgb_array")
+
+    def record(obs, action: np.ndarray) -> None:
+        state = obs["agent_pos"].astype(np.float32)
+        dataset.add_frame(
+            {"observation.image": obs["pixels"], "observation.state": state, "action": action, "task": TASK}
+        )
+
+    kept = attempted = 0
+    bar = tqdm(total=episodes, desc="pusht expert", unit="episode", disable=not progress)
+    try:
+        while kept < episodes and attempted < max_attempts:
+            episode = expert_episode(seed + attempted, env.unwrapped, on_step=record)
+            attempted += 1
+            if episode.success:
+                dataset.save_episode()
+                kept += 1
+                bar.update()
+            else:
+                dataset.clear_episode_buffer()
+            bar.set_postfix(attempted=attempted)
+    finally:
+        bar.close()
+        env.close()
+        dataset.finalize()
+    return Recording(Path(dataset.root), kept, attempted)
