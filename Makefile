@@ -8,7 +8,7 @@ STAMP := $(VENV)/.installed
 # The legged-manipulator simulator; `--no-deps` because its metadata pins numpy<2 (see pyproject.toml).
 ROBOSUITE := robosuite==1.5.2
 
-.PHONY: install system-deps test demo benchmarks bench clean
+.PHONY: install system-deps test demo benchmarks bench bench-sims clean
 
 install: $(STAMP)
 
@@ -53,6 +53,12 @@ DEMONSTRATIONS ?= clean
 bench: install
 	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL) \
 		--demonstrations $(DEMONSTRATIONS)
+
+# DECOWAM, ACT and Diffusion Policy on LeRobot's simulators from the same expert demonstrations:
+# `make bench-sims SIM=pusht` or `SIM=aloha` (ALOHA transfer_cube); `SMOKE=1` checks the pipeline in minutes.
+SIM ?= pusht
+bench-sims: install
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/lerobot_sims.py --sim $(SIM) --models $(MODEL) $(if $(SMOKE),--smoke)
 
 benchmarks: install
 	$(PY) benchmarks/bench_inference.py

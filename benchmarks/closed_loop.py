@@ -27,24 +27,20 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import shutil
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import replace_section  # noqa: E402
+from common import FIGURES, REPO, example_videos, replace_section, run  # noqa: E402
 
 REPO_ID = "local/armdog_sim_bench"
 TRAIN_SEED = 100
 VAL_SEEDS = (200, 4)
 EVAL_SEED = 1000
-ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
 
 # The CPU recipe (see BENCHMARKS.md): each camera at 64x64, replanning every 8 actions (0.53 s).
 DECOWAM = [
@@ -93,15 +89,6 @@ MODELS = {
                  "--steps=2600"],
     },
 }  # fmt: skip
-
-
-def run(command: list[str], log: Path) -> None:
-    """Run `command` with its output in `log`; stop the benchmark with the log's tail if it fails."""
-    print("$", " ".join(command), flush=True)
-    with log.open("w") as handle:
-        result = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env=ENV, cwd=REPO)
-    if result.returncode != 0:
-        sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")
 
 
 def record(work: Path, variant: str, demos: int, options: list[str]) -> Path:
@@ -314,9 +301,6 @@ def plot_curves(work: Path, name: str, curve: dict) -> None:
     )
 
 
-FIGURES = REPO / "benchmarks" / "figures"
-
-
 def run_label(task: str, demonstrations: str) -> tuple[str, str]:
     """(BENCHMARKS.md section, figure prefix) of a run; a clean run's are the task's and its variant's."""
     from lerobot_decowam.sim.legged.env_config import TASKS
@@ -329,23 +313,6 @@ def run_label(task: str, demonstrations: str) -> tuple[str, str]:
 def markers(section: str) -> tuple[str, str]:
     """The comments around `section`'s part of BENCHMARKS.md: a task, or a task and its demonstrations."""
     return f"<!-- closed-loop:{section}:begin -->", f"<!-- closed-loop:{section}:end -->"
-
-
-def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
-    """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`."""
-    info = json.loads((work / f"{name}_eval" / "eval_info.json").read_text())
-    picked = {}
-    for task in info["per_task"]:
-        metrics = task["metrics"]
-        # lerobot-eval renders the first episodes, in order.
-        for video, success in zip(metrics.get("video_paths", []), metrics["successes"], strict=False):
-            kind = "success" if success else "failure"
-            if kind in picked:
-                continue
-            target = FIGURES / f"{prefix}_{name}_{kind}.mp4"
-            shutil.copyfile(video, target)
-            picked[kind] = target
-    return picked
 
 
 def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> list[str]:

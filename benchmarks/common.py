@@ -1,11 +1,21 @@
-"""Shared benchmark helpers: interleaved timing, device sync, the suite's configs, BENCHMARKS.md sections."""
+"""Shared benchmark helpers: interleaved timing, device sync, suite configs, logged commands, BENCHMARKS.md sections."""
 
 from __future__ import annotations
 
+import json
+import os
+import shutil
 import statistics
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+# Everything runs offline; MuJoCo renders headless.
+ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
+FIGURES = REPO / "benchmarks" / "figures"  # plots and videos that BENCHMARKS.md links
 
 
 def interleaved_medians(candidates: dict[str, Callable[[], object]], repeats: int, warmup: int = 2) -> dict[str, float]:
@@ -52,3 +62,30 @@ def replace_section(markdown: Path, begin: str, end: str, lines: list[str]) -> N
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
     markdown.write_text(text)
+
+
+def run(command: list[str], log: Path) -> None:
+    """Run `command` from the repository root with its output in `log`; stop with the log's tail if it fails."""
+    print("$", " ".join(command), flush=True)
+    with log.open("w") as handle:
+        result = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env=ENV, cwd=REPO)
+    if result.returncode != 0:
+        sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")
+
+
+def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
+    """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`."""
+    info = json.loads((work / f"{name}_eval" / "eval_info.json").read_text())
+    picked = {}
+    FIGURES.mkdir(exist_ok=True)
+    for task in info["per_task"]:
+        metrics = task["metrics"]
+        # lerobot-eval renders the first episodes, in order.
+        for video, success in zip(metrics.get("video_paths", []), metrics["successes"], strict=False):
+            kind = "success" if success else "failure"
+            if kind in picked:
+                continue
+            target = FIGURES / f"{prefix}_{name}_{kind}.mp4"
+            shutil.copyfile(video, target)
+            picked[kind] = target
+    return picked

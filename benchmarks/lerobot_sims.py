@@ -1,0 +1,164 @@
+"""DECOWAM, ACT and Diffusion Policy on LeRobot's PushT and ALOHA transfer_cube, from the same expert demonstrations.
+
+    python benchmarks/lerobot_sims.py --sim pusht|aloha [--models decowam,act,diffusion] [--demos 50]
+        [--episodes 50] [--work outputs/bench/SIM] [--smoke]
+
+1. records `--demos` successful expert demonstrations from seed 0 on (`sim.pusht_expert`, the
+   push planner; `sim.aloha_expert`, the scripted bimanual expert);
+2. trains every model with `lerobot-train` on them, with no dimension flags (widths and channel
+   roles come from the dataset) and, like the legged benchmark, replanning every 8 actions;
+3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
+   uses;
+4. writes `results.json` into `--work` and the simulator's section of BENCHMARKS.md: success,
+   mean maximum reward, training time and one success and one failure video per model.
+
+A step whose output exists is skipped, so an interrupted run continues where it stopped.
+`--smoke` checks the pipeline in minutes: 2 demonstrations, 2 training steps, 1 short episode,
+and BENCHMARKS.md left alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import REPO, example_videos, replace_section, run  # noqa: E402
+
+EVAL_SEED = 1000
+LOG_FREQ = 100
+
+
+@dataclass(frozen=True)
+class Sim:
+    record: list[str]  # module and options of the expert's recorder, which takes --episodes and --root
+    repo_id: str
+    eval_args: list[str]  # `lerobot-eval` env options
+    smoke_steps: int  # episode length of a smoke evaluation
+
+
+SIMS = {
+    # The demonstrations' images are 96x96 (gym_pusht's default); LeRobot's pusht env renders 384x384
+    # unless told, and the policies must see what they were trained on.
+    "pusht": Sim(["lerobot_decowam.sim.pusht_expert"], "local/pusht_expert",
+                 ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20),
+    "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
+                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10),
+}  # fmt: skip
+# The legged benchmark's CPU recipes (see BENCHMARKS.md), each replanning every 8 actions.
+MODELS = {
+    "decowam": ["--policy.type=decowam", "--policy.preset=tiny", "--policy.n_action_steps=8",
+                "--policy.optimizer_lr=3e-4", "--batch_size=8", "--steps=3000"],
+    "act": ["--policy.type=act", "--policy.pretrained_backbone_weights=null", "--policy.n_action_steps=8",
+            "--policy.chunk_size=48", "--policy.optimizer_lr=1e-4", "--policy.optimizer_lr_backbone=1e-4",
+            "--batch_size=8", "--steps=2000"],
+    "diffusion": ["--policy.type=diffusion", "--policy.pretrained_backbone_weights=null", "--policy.horizon=16",
+                  "--policy.n_action_steps=8", "--policy.down_dims=[128,256,512]",
+                  "--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10", "--batch_size=8",
+                  "--steps=2600"],
+}  # fmt: skip
+SMOKE = {"demos": 2, "steps": 2, "episodes": 1}
+
+
+def checkpoint(work: Path, name: str) -> Path:
+    return work / name / "checkpoints" / "last" / "pretrained_model"
+
+
+def record(work: Path, sim: Sim, demos: int) -> Path:
+    data = work / "data"
+    if not (data / "meta" / "info.json").is_file():
+        run([sys.executable, "-m", *sim.record, "--episodes", str(demos), "--root", str(data)], work / "record.log")
+    return data
+
+
+def train(work: Path, data: Path, sim: Sim, name: str, steps: int | None) -> float:
+    """Train `name` (skipped when done); returns its training time in seconds from LeRobot's step timers."""
+    log, log_freq = work / f"{name}.log", LOG_FREQ if steps is None else 1
+    if not checkpoint(work, name).is_dir():
+        args = [a for a in MODELS[name] if steps is None or not a.startswith("--steps=")]
+        args += [] if steps is None else [f"--steps={steps}"]
+        run([sys.executable, "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id={sim.repo_id}",
+             f"--dataset.root={data}", "--dataset.video_backend=pyav", "--policy.device=cpu",
+             "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", "--save_freq=1000",
+             f"--log_freq={log_freq}", *args, f"--output_dir={work / name}"], log)  # fmt: skip
+    return step_seconds(log, log_freq)
+
+
+def step_seconds(log: Path, log_freq: int) -> float:
+    """Logged steps times the median `updt_s + data_s`: the training time without start-up and saving.
+
+    LeRobot prints steps rounded (`step:3K`), so the steps are counted from the logged intervals.
+    """
+    seconds = []
+    for line in log.read_text().replace("\r", "\n").splitlines():
+        fields = dict(part.split(":", 1) for part in line.split() if ":" in part)
+        if "updt_s" in fields and "data_s" in fields:
+            seconds.append(float(fields["updt_s"]) + float(fields["data_s"]))
+    return log_freq * len(seconds) * statistics.median(seconds) if seconds else float("nan")
+
+
+def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool) -> dict:
+    out = work / f"{name}_eval"
+    info = out / "eval_info.json"
+    if not info.is_file():
+        length = [f"--env.episode_length={sim.smoke_steps}"] if smoke else []
+        run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
+             *sim.eval_args, *length, f"--eval.n_episodes={episodes}", "--eval.batch_size=2",
+             f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
+            work / f"{name}_eval.log")  # fmt: skip
+    return json.loads(info.read_text())["overall"]
+
+
+def results_table(sim_name: str, results: dict[str, dict], videos: dict[str, dict[str, Path]]) -> list[str]:
+    lines = ["| model | steps | training time (min) | success (%) | mean max reward | videos |",
+             "|---|---:|---:|---:|---:|---|"]  # fmt: skip
+    for name, row in results.items():
+        links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.get(name, {}).items()))
+        lines.append(f"| {name} | {row['steps']} | {row['train_s'] / 60:.0f} | {row['pc_success']:.0f} | "
+                     f"{row['avg_max_reward']:.3f} | {links} |")  # fmt: skip
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sim", choices=tuple(SIMS), required=True)
+    parser.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {', '.join(MODELS)}")
+    parser.add_argument("--demos", type=int, default=50, help="expert demonstrations to record")
+    parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
+    parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<sim>")
+    parser.add_argument("--smoke", action="store_true", help="a minutes-long check of the whole pipeline")
+    args = parser.parse_args()
+    names = args.models.split(",")
+    if unknown := sorted(set(names) - set(MODELS)):
+        parser.error(f"unknown models {unknown}; expected some of {list(MODELS)}")
+    sim = SIMS[args.sim]
+    args.work = args.work or REPO / "outputs" / "bench" / (f"{args.sim}_smoke" if args.smoke else args.sim)
+    args.work.mkdir(parents=True, exist_ok=True)
+    demos, episodes = (SMOKE["demos"], SMOKE["episodes"]) if args.smoke else (args.demos, args.episodes)
+    data = record(args.work, sim, demos)
+    saved = args.work / "results.json"
+    results: dict[str, dict] = json.loads(saved.read_text()) if saved.is_file() else {}
+    for name in names:
+        train_s = train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None)
+        overall = evaluate(args.work, sim, name, episodes, args.smoke)
+        steps = json.loads((checkpoint(args.work, name) / "train_config.json").read_text())["steps"]
+        results[name] = {"steps": steps, "train_s": train_s,
+                         "pc_success": overall["pc_success"], "avg_max_reward": overall["avg_max_reward"],
+                         "n_episodes": overall["n_episodes"]}  # fmt: skip
+        saved.write_text(json.dumps(results, indent=1))
+    if args.smoke:
+        print("\n".join(results_table(args.sim, results, {})))
+        return
+    videos = {name: example_videos(args.work, name, args.sim) for name in results}
+    table = results_table(args.sim, results, videos)
+    replace_section(REPO / "BENCHMARKS.md", f"<!-- lerobot-sims:{args.sim}:begin -->",
+                    f"<!-- lerobot-sims:{args.sim}:end -->", ["", *table, ""])  # fmt: skip
+    print("\n".join(table))
+
+
+if __name__ == "__main__":
+    main()
