@@ -8,13 +8,12 @@ demonstrations of `aloha_expert` instead. The keys match `--env.type=aloha`:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from .recording import record_rollouts
+from .recording import Recording, record_rollouts
 
 FPS = 50
 TASKS = {"transfer_cube": "AlohaTransferCube-v0", "insertion": "AlohaInsertion-v0"}
@@ -73,13 +72,6 @@ def record_aloha_dataset(
         },
         task=task,
     )
-
-
-@dataclass(frozen=True)
-class Recording:
-    root: Path
-    kept: int  # episodes written
-    attempted: int  # seeds tried
 
 
 def record_expert_dataset(

@@ -9,13 +9,12 @@ and `action` (target x, y).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from .recording import record_rollouts
+from .recording import Recording, record_rollouts
 
 FPS = 10
 TASK = "push the T onto the target"
@@ -60,13 +59,6 @@ def record_pusht_dataset(
         },
         task=TASK,
     )
-
-
-@dataclass(frozen=True)
-class Recording:
-    root: Path
-    kept: int  # episodes written
-    attempted: int  # seeds tried
 
 
 def record_expert_dataset(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +11,15 @@ import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 Observation = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Recording:
+    """An expert recording: only the episodes that succeeded are written."""
+
+    root: Path
+    kept: int  # episodes written
+    attempted: int  # seeds tried
 
 
 def record_rollouts(
