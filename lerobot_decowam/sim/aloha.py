@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from .recording import Recording, record_rollouts
+from .recording import Recording, record_rollouts, record_successes
 
 FPS = 50
 TASKS = {"transfer_cube": "AlohaTransferCube-v0", "insertion": "AlohaInsertion-v0"}
@@ -92,44 +92,30 @@ def record_expert_dataset(
     task string `task`, `EPISODE_STEPS` frames per episode, or only the first `frames` of them
     (quick checks: rendering costs about 0.1 s per frame; success is still judged on the whole replay).
     """
-    from tqdm import tqdm
-
     from .aloha_expert import CAMERA, MAX_REWARD, expert_episode, replay
 
     if frames is not None and frames < 1:
         raise ValueError(f"frames must be positive, got {frames}")
-    max_attempts = 2 * episodes if max_attempts is None else max_attempts
     dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=FEATURES, root=root, robot_type="aloha")
-    kept = attempted = 0
-    bar = tqdm(total=episodes, desc=f"expert {task}", unit="episode", disable=not progress)
-    try:
-        while kept < episodes and attempted < max_attempts:
-            episode = expert_episode(task, seed + attempted)
-            attempted += 1
-            if not episode.success:
+
+    def attempt(episode_seed: int) -> bool:
+        episode = expert_episode(task, episode_seed)
+        if not episode.success:
+            return False
+        best = 0.0
+        written = len(episode.actions) if frames is None else min(frames, len(episode.actions))
+        steps = replay(task, episode.seed, episode.actions, cameras=(CAMERA,), render_steps=written)
+        for t, ((observation, reward), action) in enumerate(zip(steps, episode.actions, strict=True)):
+            best = max(best, reward)
+            if t >= written:
                 continue
-            best = 0.0
-            written = len(episode.actions) if frames is None else min(frames, len(episode.actions))
-            steps = replay(task, episode.seed, episode.actions, cameras=(CAMERA,), render_steps=written)
-            for t, ((observation, reward), action) in enumerate(zip(steps, episode.actions, strict=True)):
-                best = max(best, reward)
-                if t >= written:
-                    continue
-                frame = {
-                    "observation.images.top": observation["images"][CAMERA],
-                    "observation.state": observation["qpos"].astype(np.float32),
-                    "action": action.astype(np.float32),
-                    "task": task,
-                }
-                dataset.add_frame(frame)
-            if best == MAX_REWARD:
-                dataset.save_episode()
-                kept += 1
-                bar.update()
-            else:
-                dataset.clear_episode_buffer()
-            bar.set_postfix(attempted=attempted)
-    finally:
-        bar.close()
-        dataset.finalize()
-    return Recording(Path(dataset.root), kept, attempted)
+            frame = {
+                "observation.images.top": observation["images"][CAMERA],
+                "observation.state": observation["qpos"].astype(np.float32),
+                "action": action.astype(np.float32),
+                "task": task,
+            }
+            dataset.add_frame(frame)
+        return best == MAX_REWARD
+
+    return record_successes(dataset, episodes, seed, max_attempts, attempt, f"expert {task}", progress)

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-from .recording import Recording, record_rollouts
+from .recording import Recording, record_rollouts, record_successes
 
 FPS = 10
 TASK = "push the T onto the target"
@@ -77,11 +77,9 @@ def record_expert_dataset(
     """
     import gym_pusht  # noqa: F401  (registers the environment)
     import gymnasium as gym
-    from tqdm import tqdm
 
     from .pusht_expert import expert_episode
 
-    max_attempts = 2 * episodes if max_attempts is None else max_attempts
     dataset = LeRobotDataset.create(repo_id=repo_id, fps=FPS, features=FEATURES, root=root, robot_type="pusht")
     env = gym.make("gym_pusht/PushT-v0", obs_type="pixels_agent_pos", render_mode="rgb_array")
 
@@ -91,21 +89,15 @@ def record_expert_dataset(
             {"observation.image": obs["pixels"], "observation.state": state, "action": action, "task": TASK}
         )
 
-    kept = attempted = 0
-    bar = tqdm(total=episodes, desc="pusht expert", unit="episode", disable=not progress)
     try:
-        while kept < episodes and attempted < max_attempts:
-            episode = expert_episode(seed + attempted, env.unwrapped, on_step=record)
-            attempted += 1
-            if episode.success:
-                dataset.save_episode()
-                kept += 1
-                bar.update()
-            else:
-                dataset.clear_episode_buffer()
-            bar.set_postfix(attempted=attempted)
+        return record_successes(
+            dataset,
+            episodes,
+            seed,
+            max_attempts,
+            lambda s: expert_episode(s, env.unwrapped, on_step=record).success,
+            "pusht expert",
+            progress,
+        )
     finally:
-        bar.close()
         env.close()
-        dataset.finalize()
-    return Recording(Path(dataset.root), kept, attempted)

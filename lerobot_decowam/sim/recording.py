@@ -50,3 +50,40 @@ def record_rollouts(
         env.close()
         dataset.finalize()
     return Path(dataset.root)
+
+
+def record_successes(
+    dataset: LeRobotDataset,
+    episodes: int,
+    seed: int,
+    max_attempts: int | None,
+    attempt: Callable[[int], bool],
+    desc: str,
+    progress: bool = False,
+) -> Recording:
+    """Keep `episodes` successful episodes: `attempt(seed)` adds one episode's frames to `dataset` and says
+    whether it succeeded; a failed one's frames are discarded.
+
+    Seeds `seed`, `seed + 1`, ... are tried in order, at most `max_attempts` (default `2 * episodes`).
+    The dataset is finalized whatever happens.
+    """
+    from tqdm import tqdm
+
+    max_attempts = 2 * episodes if max_attempts is None else max_attempts
+    kept = attempted = 0
+    bar = tqdm(total=episodes, desc=desc, unit="episode", disable=not progress)
+    try:
+        while kept < episodes and attempted < max_attempts:
+            succeeded = attempt(seed + attempted)
+            attempted += 1
+            if succeeded:
+                dataset.save_episode()
+                kept += 1
+                bar.update()
+            else:
+                dataset.clear_episode_buffer()
+            bar.set_postfix(attempted=attempted)
+    finally:
+        bar.close()
+        dataset.finalize()
+    return Recording(Path(dataset.root), kept, attempted)
