@@ -45,14 +45,15 @@ demo: install
 # `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU);
 # `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout, `DEMONSTRATIONS=recovery`
 # demonstrations that show a lost grasp and the expert's new attempt, `DEMONSTRATIONS=pushed` the base
-# pushed off its way to the docking pose and driven back.
+# pushed off its way to the docking pose and driven back; `SCHEDULE=cosine` decays DECOWAM's learning rate.
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80
 DEMONSTRATIONS ?= clean
+SCHEDULE ?= constant
 bench: install
 	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL) \
-		--demonstrations $(DEMONSTRATIONS)
+		--demonstrations $(DEMONSTRATIONS) --schedule $(SCHEDULE)
 
 # DECOWAM, ACT and Diffusion Policy on LeRobot's simulators from the same expert demonstrations:
 # `make bench-sims SIM=pusht` or `SIM=aloha` (ALOHA transfer_cube); `SMOKE=1` checks the pipeline in minutes.

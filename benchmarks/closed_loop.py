@@ -2,6 +2,7 @@
 
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80] [--demonstrations clean|recovery|pushed]
+        [--schedule constant|cosine]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -20,7 +21,8 @@ and `--models decowam` runs one family alone (about two hours); `--models` also 
 of them have the cube taken from the gripper just after the lift, so the expert's new attempt
 is recorded, and every command is executed with small arm noise (`record --command-noise`);
 `--demonstrations pushed` records `PUSHED`: half of them have the base pushed off its way to the
-docking pose, and the expert drives back. Each set's results go to their own BENCHMARKS.md section.
+docking pose, and the expert drives back. `--schedule cosine` decays DECOWAM's learning rate over
+each run. Each set of demonstrations and schedule has its own BENCHMARKS.md section.
 """
 
 from __future__ import annotations
@@ -61,16 +63,40 @@ RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05",
 PUSHED = ["--perturbation", "kind=base,stage=approach,delay_s=0.5,distance=0.05,yaw=0.04,duration_s=0.4",
           "--perturbed-fraction", "0.5"]  # fmt: skip
 DEMONSTRATIONS = {"clean": [], "recovery": RECOVERY, "pushed": PUSHED}
+
+
+def decowam_models(schedule: str) -> dict[str, dict]:
+    """DECOWAM's three runs: Stage 1 for N steps, its control for N+M, Stage 2 from the N-step checkpoint.
+
+    `constant` keeps FastWAM's constant learning rate, so the control resumes the N-step run itself
+    (optimizer state included). `cosine` decays every run's rate to `scheduler_decay_lr` (3e-6, 1%)
+    over its own steps; the control is then a run of N+M steps, since a resumed run would continue
+    at the decayed floor.
+    """
+
+    def decay(steps: int) -> list[str]:
+        return [f"--policy.scheduler_decay_steps={steps}"] if schedule == "cosine" else []
+
+    stage1 = [*DECOWAM, f"--steps={STAGE1_STEPS}", *decay(STAGE1_STEPS)]
+    control_steps = STAGE1_STEPS + STAGE2_STEPS
+    if schedule == "cosine":
+        control = {"family": "decowam", "args": [*DECOWAM, f"--steps={control_steps}", *decay(control_steps)]}
+    else:
+        control = {"family": "decowam", "resume_from": "decowam_stage1", "steps": control_steps}
+    return {
+        "decowam_stage1": {"family": "decowam", "args": stage1},
+        "decowam_stage1_control": control,
+        "decowam_stage2": {
+            "family": "decowam",
+            "args": [*DECOWAM, "--policy.stage=2", f"--steps={STAGE2_STEPS}", *decay(STAGE2_STEPS)],
+            "backbone": "decowam_stage1",
+        },
+    }
+
+
+SCHEDULES = ("constant", "cosine")
 MODELS = {
-    "decowam_stage1": {"family": "decowam", "args": [*DECOWAM, f"--steps={STAGE1_STEPS}"]},
-    "decowam_stage1_control": {
-        "family": "decowam", "resume_from": "decowam_stage1", "steps": STAGE1_STEPS + STAGE2_STEPS,
-    },
-    "decowam_stage2": {
-        "family": "decowam",
-        "args": [*DECOWAM, "--policy.stage=2", f"--steps={STAGE2_STEPS}"],
-        "backbone": "decowam_stage1",
-    },
+    **decowam_models("constant"),
     "act": {
         "family": "act",
         # ACT's 1e-5 assumes ImageNet weights and 100k steps; its from-scratch ResNet needs 1e-4 here.
@@ -382,13 +408,18 @@ def main() -> None:
     parser.add_argument(
         "--work", type=Path, default=None, help="default: outputs/bench/<task>, <task>_<demonstrations> for others"
     )
+    parser.add_argument(
+        "--schedule", choices=SCHEDULES, default="constant", help="DECOWAM's learning rate (see decowam_models)"
+    )
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
     parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
     parser.add_argument(
         "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY and PUSHED"
     )
     args = parser.parse_args()
-    section, _ = run_label(args.task, args.demonstrations)
+    MODELS.update(decowam_models(args.schedule))
+    label = args.demonstrations if args.schedule == "constant" else f"{args.demonstrations}_{args.schedule}"
+    section, _ = run_label(args.task, label)
     args.work = args.work or REPO / "outputs" / "bench" / section.replace(":", "_")
     wanted = set(args.models.split(","))
     names = [name for name, spec in MODELS.items() if spec["family"] in wanted or name in wanted]
@@ -416,7 +447,7 @@ def main() -> None:
     run([*progress, *evals], args.work / "progress.log")
     timing = args.work / "train_seconds.json"
     timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))
-    print("\n".join(update_benchmarks_md(args.work, done, curves, args.task, args.demonstrations)))
+    print("\n".join(update_benchmarks_md(args.work, done, curves, args.task, label)))
 
 
 if __name__ == "__main__":

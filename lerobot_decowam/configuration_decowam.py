@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.policies.fastwam.configuration_fastwam import WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID, FastWAMConfig
 from lerobot.policies.rtc.configuration_rtc import RTCConfig
 from lerobot.utils.constants import OBS_STATE
@@ -127,6 +128,14 @@ class DecowamConfig(FastWAMConfig):
     # was called, to drive a simulated robot at a larger model's latency (the paper's 1.3 s per chunk).
     simulated_latency_s: float = 0.0
 
+    # The learning-rate schedule (LeRobot pi0's fields and schedule). Left `None`, FastWAM's constant
+    # `optimizer_lr`. Set, `scheduler_warmup_steps` of linear warm-up, then a cosine decay from
+    # `optimizer_lr` to `scheduler_decay_lr` until step `scheduler_decay_steps`, then constant; a run
+    # shorter than `scheduler_decay_steps` scales both to its length.
+    scheduler_decay_steps: int | None = None
+    scheduler_warmup_steps: int = 0
+    scheduler_decay_lr: float = 3.0e-6
+
     # Stage-2 path switches (the paper's ablation rows).
     use_adapters: bool = True
     use_future_bottleneck: bool = True
@@ -189,6 +198,7 @@ class DecowamConfig(FastWAMConfig):
             self.base_model_id = preset.base_model_id
         self.arm_indices = [int(i) for i in self.arm_indices]
         self.base_indices = [int(i) for i in self.base_indices]
+        self._validate_schedule()
         if self.text_embeddings_path is not None:
             # Precomputed contexts replace the text encoder, which is then not loaded at all.
             self.load_text_encoder = False
@@ -307,6 +317,30 @@ class DecowamConfig(FastWAMConfig):
             raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")
         self._validate_widths()
         self._validate_channel_roles()
+
+    def _validate_schedule(self) -> None:
+        if self.scheduler_decay_steps is None:
+            return
+        if not 0 <= self.scheduler_warmup_steps < self.scheduler_decay_steps:
+            raise ValueError(
+                f"`scheduler_warmup_steps` ({self.scheduler_warmup_steps}) must be at least 0 and below "
+                f"`scheduler_decay_steps` ({self.scheduler_decay_steps}): the warm-up is part of the schedule."
+            )
+        if not 0 <= self.scheduler_decay_lr <= self.optimizer_lr:
+            raise ValueError(
+                f"`scheduler_decay_lr` ({self.scheduler_decay_lr}) must lie between 0 and `optimizer_lr` "
+                f"({self.optimizer_lr}): the schedule decays from `optimizer_lr` to it."
+            )
+
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:
+        if self.scheduler_decay_steps is None:
+            return None
+        return CosineDecayWithWarmupSchedulerConfig(
+            peak_lr=self.optimizer_lr,
+            decay_lr=self.scheduler_decay_lr,
+            num_warmup_steps=self.scheduler_warmup_steps,
+            num_decay_steps=self.scheduler_decay_steps,
+        )
 
     def _validate_widths(self) -> None:
         if self.max_action_dim is not None and self.max_action_dim < self.action_dim:

@@ -15,6 +15,7 @@ MISTAKES = {
     "--policy.stage=2": "`stage=2` needs `backbone_path`: a Stage-1 checkpoint directory or Hub id",
     "--policy.preset=huge": "`preset` must be one of ['paper', 'small', 'tiny'], got 'huge'.",
     "--policy.base_indices=[6,7,8]": "`arm_indices` and `base_indices` share channels [6]; each channel has one role.",
+    "--policy.scheduler_decay_steps=100 --policy.scheduler_warmup_steps=200": "`scheduler_warmup_steps` (200) must",
 }
 
 
@@ -26,7 +27,7 @@ def lerobot(script: str, *args: str, cwd) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("mistake", sorted(MISTAKES))
 def test_lerobot_train_prints_the_configuration_sentence(mistake, toy_dataset, tmp_path):
     result = lerobot(
-        "lerobot_train", mistake, "--policy.preset=tiny" if "preset" not in mistake else mistake,
+        "lerobot_train", *mistake.split(), "--policy.preset=tiny" if "preset" not in mistake else mistake,
         f"--dataset.repo_id={REPO_ID}", f"--dataset.root={toy_dataset}", f"--output_dir={tmp_path / 'out'}",
         cwd=tmp_path,
     )  # fmt: skip
