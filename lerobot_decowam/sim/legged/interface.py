@@ -18,6 +18,7 @@ import numpy as np
 DIM = 14
 CAMERAS = ("head", "wrist")  # the observation's cameras, in the order the dataset lists them
 CONTROL_HZ = 30  # the rate commands are applied at: two control steps per 15 Hz policy step
+PHYSICS_HZ = 600  # 20 physics steps per control step; robosuite's default 500 Hz does not divide 30 Hz
 INSTRUCTION = "pick up the red cube and put it on the green disk"
 ROBOSUITE_DIM = 10
 ARM = slice(0, 6)

@@ -4,6 +4,7 @@
         [--camera-size HxW] [--task-folder NAME] [--variant transport|short|near] [--camera-hz 15|30] [--depth]
         [--command-noise arm=RAD,base=M_PER_S,correlation_s=S]
         [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M --perturbed-fraction F]
+        [--native-rates [arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,base_command_hz=5,jitter_s=0.001]]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
@@ -14,8 +15,12 @@ clean one (`command_noise`): demonstrations that show the way back from small er
 `--perturbation` applies one of `lerobot-eval`'s seeded perturbations (`perturbation`) to a
 seeded `--perturbed-fraction` of the episodes, and the expert, which replans from the true state,
 recovers: with `kind=cube,stage=grasp` the cube is taken from the gripper after the lift and the
-recording shows a lost grasp followed by a new one. Either option's episodes may fail; the exit status then
-stays 0 and the summary counts the successes.
+recording shows a lost grasp followed by a new one. Either option's episodes may fail; the exit
+status then stays 0 and the summary counts the successes.
+
+`--native-rates` samples every stream at the robot's own rate with clock jitter (`native_rates`)
+and holds base commands between their updates; each episode's summary reports how far the
+converter's aligned state and action lie from the simulator's true ones (`alignment`).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from tqdm import tqdm
 from .command_noise import CommandNoise
 from .errors import SimOptionError
 from .layout import VARIANTS
+from .native_rates import NativeRates, TrueState
 from .perturbation import PerturbationOptions
 from .raw_recorder import write_raw_episode
 
@@ -92,19 +98,25 @@ def record_episodes(
     noise: CommandNoise | None = None,
     perturbation: PerturbationOptions | None = None,
     perturbed_fraction: float = 1.0,
+    rates: NativeRates | None = None,
 ) -> list[dict]:
     """Record `episodes` expert episodes; one summary per episode (path, seed, success, steps, stages, seconds).
+
+    With `rates` every stream is recorded at its native rate (`native_rates`; `camera_hz` is then
+    `rates.camera_hz`) and each summary adds `alignment`: the converter's aligned output against the
+    simulator's true state at its grid times (`conversion_check.alignment_errors`).
 
     `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at.
     `perturbation` applies to the episodes `perturbed(seed, perturbed_fraction)` selects.
     """
+    from .conversion_check import alignment_errors
     from .expert import Expert
     from .perturbation import Perturbation
     from .progress import STAGES, StageTracker
     from .rollout import record_rollout
     from .task import CONTROL_HZ, INSTRUCTION, LeggedPickPlace
 
-    if CONTROL_HZ % camera_hz:
+    if rates is None and CONTROL_HZ % camera_hz:
         raise ValueError(f"--camera-hz must divide the control rate {CONTROL_HZ}, got {camera_hz}.")
     folder = task_folder or f"sim_pick_place_{variant}"
     task = LeggedPickPlace(variant, camera_size=camera_size)
@@ -118,9 +130,11 @@ def record_episodes(
             process = noise.process(episode_seed) if noise is not None and noise.active else None
             push = perturbation is not None and perturbed(episode_seed, perturbed_fraction)
             shove = Perturbation(perturbation, CONTROL_HZ) if push else None
+            truth = TrueState() if rates is not None else None
             log, success = record_rollout(
-                task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth, progress, process, shove
-            )
+                task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth, progress, process, shove,
+                rates, truth,
+            )  # fmt: skip
             path = write_raw_episode(
                 episode_path(raw_root, folder, episode_seed),
                 log,
@@ -141,6 +155,8 @@ def record_episodes(
                     "seconds": round(time.perf_counter() - started, 2),
                 }
             )
+            if truth is not None:
+                summaries[-1]["alignment"] = alignment_errors(path, truth)
     finally:
         task.close()
     return summaries
@@ -169,6 +185,15 @@ def main(argv: list[str] | None = None) -> int:
         help="a perturbation of lerobot-eval's: kind=cube|base,stage=STAGE,delay_s=S,distance=M,yaw=RAD",
     )
     parser.add_argument("--perturbed-fraction", type=float, default=1.0, help="share of episodes perturbed")
+    parser.add_argument(
+        "--native-rates",
+        type=lambda text: parse_options(text, NativeRates, "--native-rates"),
+        nargs="?",
+        const=NativeRates(),
+        default=None,
+        help="record each stream at its own rate, jittered (arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,"
+        "base_command_hz=5,jitter_s=0.001 by default) and check the converter's alignment against the true state",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}.")
@@ -186,6 +211,7 @@ def main(argv: list[str] | None = None) -> int:
         args.command_noise,
         args.perturbation,
         args.perturbed_fraction,
+        args.native_rates,
     )
     successes = sum(s["success"] for s in summaries)
     print(json.dumps({"episodes": summaries, "successes": successes}, indent=1))

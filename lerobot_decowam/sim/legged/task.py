@@ -23,6 +23,8 @@ except ModuleNotFoundError as exc:  # an ImportError, so that LeRobot's env fact
         "The armdog_sim simulator needs robosuite: pip install --no-deps robosuite==1.5.2 "
         "(its metadata pins numpy<2 through mink, which robosuite does not import) and pip install numba."
     ) from exc
+from collections.abc import Callable
+
 import numpy as np
 from robosuite.controllers import load_composite_controller_config
 from robosuite.environments.manipulation.lift import Lift
@@ -41,7 +43,7 @@ from .progress import STAGES
 from .rendering import attach_context, render_rgb, render_rgbd
 
 CONTROL_HZ = interface.CONTROL_HZ  # 20 physics steps of 1/600 s each
-PHYSICS_DT = 1.0 / 600.0  # robosuite's default 1/500 s does not divide 1/30 s
+PHYSICS_DT = 1.0 / interface.PHYSICS_HZ
 TABLE_SIZE = (0.8, 1.8, 0.05)  # depth (x), length (y), thickness; the layout ranges in `layout` assume it
 TARGET_RADIUS = 0.05
 # The cube raised this far above its resting height while touched counts as held (`stage_conditions`).
@@ -139,6 +141,9 @@ class LeggedPickPlace(Lift):
         self.camera_size = camera_size
         self._rng = np.random.default_rng(0)
         self.layout: Layout | None = None
+        # Called after every physics step (1 / `interface.PHYSICS_HZ` s) of `apply`: a recorder
+        # that samples sensors between control steps (`native_rates`).
+        self.physics_step_hook: Callable[[], None] | None = None
         # robosuite reads the physics step from this module-level setting when it builds the world and controllers.
         macros.SIMULATION_TIMESTEP = PHYSICS_DT
         super().__init__(
@@ -234,6 +239,12 @@ class LeggedPickPlace(Lift):
         self.layout = layout
         self._start_distance = float(np.linalg.norm(layout.cube[:2] - layout.target))
         self.sim.forward()
+
+    def _update_observables(self, force: bool = False) -> None:
+        # robosuite calls this after each physics step of `step` (and with `force` at a reset).
+        super()._update_observables(force)
+        if not force and self.physics_step_hook is not None:
+            self.physics_step_hook()
 
     def apply(self, action: np.ndarray) -> None:
         """One control step (1 / `CONTROL_HZ` s) with a (14,) project action."""
