@@ -28,7 +28,8 @@ def alignment_errors(raw_path: Path, truth: TrueState, fps: int = 15) -> dict[st
     from lerobot_decowam.armdog.episode import EpisodeOptions, align_episode
     from lerobot_decowam.armdog.schema import read_episode
 
-    grid, arrays, _, record = align_episode(read_episode(Path(raw_path)), EpisodeOptions(repo_id="local/check", fps=fps))
+    options = EpisodeOptions(repo_id="local/check", fps=fps)
+    grid, arrays, _, record = align_episode(read_episode(Path(raw_path)), options)
     state_error = np.abs(arrays["observation.state"] - truth.state_at(grid))
     action_error = np.abs(arrays["action"] - truth.command_at(grid))
     errors: dict[str, float] = {"frames": float(len(grid))}
