@@ -129,9 +129,9 @@ class DecowamConfig(FastWAMConfig):
     simulated_latency_s: float = 0.0
 
     # The learning-rate schedule (LeRobot pi0's fields and schedule). Left `None`, FastWAM's constant
-    # `optimizer_lr`. Set, `scheduler_warmup_steps` of linear warm-up, then a cosine decay from
-    # `optimizer_lr` to `scheduler_decay_lr` until step `scheduler_decay_steps`, then constant; a run
-    # shorter than `scheduler_decay_steps` scales both to its length.
+    # `optimizer_lr`. Set, a cosine from `optimizer_lr` at step 0 to `scheduler_decay_lr` at step
+    # `scheduler_decay_steps`, then constant, with its first `scheduler_warmup_steps` replaced by a
+    # linear warm-up; a run shorter than `scheduler_decay_steps` scales both to its length.
     scheduler_decay_steps: int | None = None
     scheduler_warmup_steps: int = 0
     scheduler_decay_lr: float = 3.0e-6
