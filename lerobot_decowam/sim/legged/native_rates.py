@@ -113,11 +113,16 @@ class TrueState:
 
     def state_at(self, times: np.ndarray) -> np.ndarray:
         """(K, 14) state at `times`, linear between physics steps (1/600 s apart)."""
-        t, state = np.asarray(self.t), np.stack(self.state)
-        return np.stack([np.interp(times, t, state[:, c]) for c in range(state.shape[1])], axis=1)
+        from lerobot_decowam.armdog.align import interp_linear
+
+        return interp_linear(np.asarray(self.t), np.stack(self.state), np.asarray(times))
 
     def command_at(self, times: np.ndarray) -> np.ndarray:
-        """(K, 14) command in force at `times`: the last one issued at or before each (-1 ns of rounding)."""
+        """(K, 14) command in force at `times`: the last one issued at or before each (-1 ns of rounding).
+
+        Written apart from the converter's `align.hold_indices` on purpose: the commands are logged at
+        these same times, so sharing it would check the converter's hold against itself.
+        """
         issued = np.searchsorted(np.asarray(self.command_t), np.asarray(times) + 1e-9, side="right") - 1
         if (issued < 0).any():
             raise ValueError("a time precedes the first command.")
