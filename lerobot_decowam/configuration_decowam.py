@@ -127,6 +127,10 @@ class DecowamConfig(FastWAMConfig):
     # Deployment rehearsal: `predict_action_chunk` returns no sooner than this many seconds after it
     # was called, to drive a simulated robot at a larger model's latency (the paper's 1.3 s per chunk).
     simulated_latency_s: float = 0.0
+    # Scale of the Gaussian noise each action chunk is denoised from (1 = the training distribution's).
+    # Below 1 the sampler draws nearer the flow's most likely chunk and consecutive chunks differ less;
+    # 0 makes it deterministic given the observation.
+    action_noise_scale: float = 1.0
 
     # The learning-rate schedule (LeRobot pi0's fields and schedule). Left `None`, FastWAM's constant
     # `optimizer_lr`. Set, a cosine from `optimizer_lr` at step 0 to `scheduler_decay_lr` at step
@@ -313,6 +317,8 @@ class DecowamConfig(FastWAMConfig):
             )
         if self.simulated_latency_s < 0:
             raise ValueError(f"`simulated_latency_s` must be >= 0 seconds, got {self.simulated_latency_s}.")
+        if not 0 <= self.action_noise_scale <= 1:
+            raise ValueError(f"`action_noise_scale` must be in [0, 1], got {self.action_noise_scale}.")
         if self.video_dit_config.get("action_conditioned", False):
             raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")
         self._validate_widths()

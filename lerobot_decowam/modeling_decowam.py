@@ -271,6 +271,7 @@ class DecowamPolicy(FastWAMPolicy):
             "sigma_shift": self.config.sigma_shift,
             "seed": self.config.inference_seed,
             "rand_device": self.config.rand_device,
+            "action_noise_scale": self.config.action_noise_scale,
         }
 
     # ---- real-time chunking (LeRobot's `lerobot-rollout --inference.type=rtc`) ----------------------

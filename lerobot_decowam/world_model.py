@@ -272,11 +272,13 @@ class DecowamWorldModel(FastWAM):
         seed: int | None = None,
         rand_device: str = "cpu",
         guidance: ChunkGuidance | None = None,
+        action_noise_scale: float = 1.0,
     ) -> torch.Tensor:
         """Batched action chunk `[B, K, A]` at the data's width: one cached pass over the first frame, then
         action-only steps.
 
         With `guidance`, each step's action velocity is steered toward the previous chunk (RTC).
+        `action_noise_scale` scales the Gaussian noise the chunk is denoised from (0: deterministic).
         """
         first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
         batch = first_latents.shape[0]
@@ -292,6 +294,7 @@ class DecowamWorldModel(FastWAM):
             video_attention_mask=attention_mask[:video_seq_len, :video_seq_len],
         )
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
+        actions = actions * action_noise_scale
         noise = actions
         timesteps, deltas = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
         guided = plain_flow if guidance is None else guidance.flow
@@ -344,6 +347,7 @@ class DecowamWorldModel(FastWAM):
         seed: int | None = None,
         rand_device: str = "cpu",
         guidance: ChunkGuidance | None = None,
+        action_noise_scale: float = 1.0,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Batched joint sampling: `(frames [B, T, 3, H, W] in [0, 1], actions [B, K, A])`.
 
@@ -355,6 +359,7 @@ class DecowamWorldModel(FastWAM):
         batch, channels, _, height, width = first_latents.shape
         latent_frames = (num_video_frames - 1) // int(self.vae.temporal_downsample_factor) + 1
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
+        actions = actions * action_noise_scale
         noise = actions
         # Its own stream: drawing it from `seed` too would repeat the action noise in its first values.
         video_seed = None if seed is None else seed + 1

@@ -78,3 +78,8 @@ def test_missing_state_and_task_are_named(stage1_dir):
         policy.predict_action_chunk({k: v for k, v in obs.items() if k != "observation.state"})
     with pytest.raises(KeyError, match="needs a `task` string"):
         policy.predict_action_chunk({k: v for k, v in obs.items() if k != "task"})
+
+
+def test_action_noise_scale_out_of_range_is_refused():
+    with pytest.raises(DecowamConfigError, match=r"`action_noise_scale` must be in \[0, 1\], got 1.5"):
+        tiny_config(action_noise_scale=1.5)

@@ -175,6 +175,22 @@ def test_joint_sampler_and_cached_sampler_agree(stage1_dir):
     torch.testing.assert_close(cached, joint, atol=1e-4, rtol=0)
 
 
+def test_action_noise_scale_narrows_the_chunks_and_zero_is_deterministic(stage1_dir):
+    policy = _stage2(stage1_dir)
+    inputs = policy._deployment_inputs(live_batch())
+
+    def chunks(scale: float) -> torch.Tensor:
+        policy.config.action_noise_scale = scale
+        kwargs = policy._sampling_kwargs()
+        return torch.stack([policy.model.sample_actions(*inputs, **{**kwargs, "seed": seed}) for seed in range(4)])
+
+    full, narrow, none = chunks(1.0), chunks(0.25), chunks(0.0)
+    assert full.std(dim=0).mean() > 2 * narrow.std(dim=0).mean() > 0
+    torch.testing.assert_close(none, none[:1].expand_as(none), atol=0, rtol=0)
+    _, joint = policy.model.sample_joint(*inputs, num_video_frames=9, **{**policy._sampling_kwargs(), "seed": 7})
+    torch.testing.assert_close(joint, none[0], atol=1e-4, rtol=0)
+
+
 def test_actions_are_causal_in_current_frame_state_and_task(stage1_dir):
     policy = _stage2(stage1_dir)
     perturb_paths(policy)
