@@ -22,7 +22,9 @@ of them have the cube taken from the gripper just after the lift, so the expert'
 is recorded, and every command is executed with small arm noise (`record --command-noise`);
 `--demonstrations pushed` records `PUSHED`: half of them have the base pushed off its way to the
 docking pose, and the expert drives back. `--schedule cosine` decays DECOWAM's learning rate over
-each run. Each set of demonstrations and schedule has its own BENCHMARKS.md section.
+each run. `--models decowam_sampling` evaluates and replays the DECOWAM checkpoints again with
+deterministic sampling (`--policy.action_noise_scale=0`), without training. Each set of
+demonstrations and schedule has its own BENCHMARKS.md section.
 """
 
 from __future__ import annotations
@@ -91,6 +93,18 @@ def decowam_models(schedule: str) -> dict[str, dict]:
             "args": [*DECOWAM, "--policy.stage=2", f"--steps={STAGE2_STEPS}", *decay(STAGE2_STEPS)],
             "backbone": "decowam_stage1",
         },
+        # Sampling variants: a trained model's checkpoint evaluated and replayed with other inference
+        # settings, no training of their own (`evaluates`); not in any family `make bench` runs.
+        "decowam_stage1_noise0": {
+            "family": "decowam_sampling",
+            "evaluates": "decowam_stage1",
+            "policy": {"action_noise_scale": 0.0},
+        },
+        "decowam_stage2_noise0": {
+            "family": "decowam_sampling",
+            "evaluates": "decowam_stage2",
+            "policy": {"action_noise_scale": 0.0},
+        },
     }
 
 
@@ -134,12 +148,19 @@ def record(work: Path, variant: str, demos: int, options: list[str]) -> Path:
     return data
 
 
+def trained(name: str) -> str:
+    """The model whose training run `name` is: itself, or the one a sampling variant evaluates."""
+    return MODELS[name].get("evaluates", name)
+
+
 def checkpoint(work: Path, name: str) -> Path:
-    return work / name / "checkpoints" / "last" / "pretrained_model"
+    return work / trained(name) / "checkpoints" / "last" / "pretrained_model"
 
 
 def train(work: Path, data: Path, name: str) -> float:
     """Train model `name` (skipped if its checkpoint exists); returns the training wall time in seconds."""
+    if trained(name) != name:
+        return train(work, data, trained(name))
     spec, out = MODELS[name], work / name
     timing = work / f"{name}.train_seconds"
     if checkpoint(work, name).is_dir() and timing.is_file():
@@ -174,10 +195,11 @@ def evaluate(work: Path, name: str, episodes: int, task: str) -> Path:
     info = out / "eval_info.json"
     if info.is_file():
         return info
+    overrides = [f"--policy.{key}={value}" for key, value in MODELS[name].get("policy", {}).items()]
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
          "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}",
-         f"--env.episode_records={out / 'episodes'}"],
+         f"--env.episode_records={out / 'episodes'}", *overrides],
         work / f"{name}_eval.log")  # fmt: skip
     return info
 
@@ -208,6 +230,7 @@ def logged_intervals(work: Path, name: str) -> list[tuple[int, dict[str, float]]
     LeRobot prints steps rounded (`step:1K`), so a line's step is counted from the log frequency,
     after the Stage-1 steps a resumed or Stage-2 model starts from.
     """
+    name = trained(name)
     spec = MODELS[name]
     step = STAGE1_STEPS if "resume_from" in spec or "backbone" in spec else 0
     intervals = []
@@ -236,6 +259,7 @@ def step_seconds(work: Path, name: str) -> float:
     work on the machine; a resumed run adds the time of the run it continues and a Stage-2 run
     that of its backbone, so every model's figure is its whole training budget.
     """
+    name = trained(name)
     intervals = logged_intervals(work, name)
     median = statistics.median(f["updt_s"] + f["data_s"] for _, f in intervals)
     before = MODELS[name].get("resume_from") or MODELS[name].get("backbone")
@@ -268,17 +292,19 @@ def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
         score,
     )
 
-    saved = sorted(p for p in (work / name / "checkpoints").glob("[0-9]*") if p.is_dir())
+    saved = sorted(p for p in (work / trained(name) / "checkpoints").glob("[0-9]*") if p.is_dir())
     config = PreTrainedConfig.from_pretrained(saved[-1] / "pretrained_model")
     dataset = load_replay_dataset(data, REPO_ID, config)
     episodes, _ = split_episodes(data, "val")
     # The same samples for every model: those whose 48-action chunk is mostly recorded.
     indices = replay_samples(dataset, episodes, REPLAY_SAMPLES, horizon=48)
-    offset = STAGE1_STEPS if "backbone" in MODELS[name] else 0
+    offset = STAGE1_STEPS if "backbone" in MODELS[trained(name)] else 0
     curve: dict[str, list] = {key: [] for key in ("steps", "a_mse", "a_mse_mean_action", "a_mse_executed",
                                                   "a_mse_executed_mean_action")}  # fmt: skip
     for folder in saved:
         policy, preprocessor, postprocessor = load_policy(folder / "pretrained_model", device="cpu")
+        for key, value in MODELS[name].get("policy", {}).items():
+            setattr(policy.config, key, value)
         torch.manual_seed(DEFAULT_SEED)
         replayed = predict_samples(policy, preprocessor, dataset, indices, 4, False, postprocessor, dataset.meta.stats)
         whole, _ = score(replayed, factor_channels(policy.config))
@@ -295,14 +321,15 @@ def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
     """`name`'s replay curve and logged losses, continuing the run it starts from (`curves`)."""
     curve = replay_curve(work, data, name)
     losses = logged_losses(work, name)
-    start = MODELS[name].get("backbone") or MODELS[name].get("resume_from")
+    spec = MODELS[trained(name)]
+    start = spec.get("backbone") or spec.get("resume_from")
     if start is not None:
         # Its first points are where it starts: the backbone (Stage 2's paths start as the identity)
         # or the resumed run; a resumed run's log holds only its own steps.
         before = curves[start]
-        cut = sum(1 for step in before["steps"] if step <= STAGE1_STEPS) if "backbone" in MODELS[name] else 0
+        cut = sum(1 for step in before["steps"] if step <= STAGE1_STEPS) if "backbone" in spec else 0
         curve = {key: before[key][:cut] + values for key, values in curve.items()}
-        if "resume_from" in MODELS[name]:
+        if "resume_from" in spec:
             losses = {key: before["losses"].get(key, []) + pairs for key, pairs in losses.items()}
     return {**curve, "losses": losses}
 
