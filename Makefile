@@ -45,7 +45,8 @@ demo: install
 # `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU);
 # `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout, `DEMONSTRATIONS=recovery`
 # demonstrations that show a lost grasp and the expert's new attempt, `DEMONSTRATIONS=pushed` the base
-# pushed off its way to the docking pose and driven back; `SCHEDULE=cosine` decays DECOWAM's learning rate.
+# pushed off its way to the docking pose and driven back, `DEMONSTRATIONS=dock_error` the expert docking
+# off its docking pose and grasping from there; `SCHEDULE=cosine` decays DECOWAM's learning rate.
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80

@@ -21,10 +21,12 @@ and `--models decowam` runs one family alone (about two hours); `--models` also 
 of them have the cube taken from the gripper just after the lift, so the expert's new attempt
 is recorded, and every command is executed with small arm noise (`record --command-noise`);
 `--demonstrations pushed` records `PUSHED`: half of them have the base pushed off its way to the
-docking pose, and the expert drives back. `--schedule cosine` decays DECOWAM's learning rate over
-each run. `--models decowam_sampling` evaluates and replays the DECOWAM checkpoints again with
-deterministic sampling (`--policy.action_noise_scale=0`), without training. Each set of
-demonstrations and schedule has its own BENCHMARKS.md section.
+docking pose, and the expert drives back; `dock_error` has the expert dock off its docking pose
+in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both.
+`--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
+evaluates and replays the DECOWAM checkpoints again with deterministic sampling
+(`--policy.action_noise_scale=0`), without training. Each set of demonstrations and schedule has
+its own BENCHMARKS.md section.
 """
 
 from __future__ import annotations
@@ -64,7 +66,17 @@ RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05",
 # (they stop 3-5 cm closer than the expert and up to 0.04 rad off); the expert completes 8 of 8.
 PUSHED = ["--perturbation", "kind=base,stage=approach,delay_s=0.5,distance=0.05,yaw=0.04,duration_s=0.4",
           "--perturbed-fraction", "0.5"]  # fmt: skip
-DEMONSTRATIONS = {"clean": [], "recovery": RECOVERY, "pushed": PUSHED}
+# Demonstrations that grasp from an imperfect dock: in a seeded half of them the expert docks up to
+# 2 cm ahead or behind, 3 cm to the side and 0.04 rad off its docking pose (the models' docking
+# errors) and its arm makes up for it; the expert completes 8 of 8. With the pushes, both.
+DOCK_ERROR = ["--dock-error", "ahead=0.02,side=0.03,yaw=0.04,fraction=0.5"]
+DEMONSTRATIONS = {
+    "clean": [],
+    "recovery": RECOVERY,
+    "pushed": PUSHED,
+    "dock_error": DOCK_ERROR,
+    "pushed_dock_error": [*PUSHED, *DOCK_ERROR],
+}
 
 
 def decowam_models(schedule: str) -> dict[str, dict]:
@@ -441,7 +453,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
     parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
     parser.add_argument(
-        "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY and PUSHED"
+        "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY, PUSHED and DOCK_ERROR"
     )
     args = parser.parse_args()
     MODELS.update(decowam_models(args.schedule))

@@ -65,8 +65,13 @@ class Expert:
         self.ik_error = 0.0  # largest IK residual of the episode, for diagnostics
         self.attempts = 0  # how many times the script started, for diagnostics
 
-    def commands(self) -> Iterator[np.ndarray]:
-        """(14,) project actions until the script ends; each reads the simulation as it is when requested."""
+    def commands(self, dock_offset: np.ndarray | None = None) -> Iterator[np.ndarray]:
+        """(14,) project actions until the script ends; each reads the simulation as it is when requested.
+
+        `dock_offset` (world dx, dy, dyaw; `dock_error.DockError.offset`) moves where the base docks;
+        the arm still solves its targets from the true base pose.
+        """
+        self._dock_offset = np.zeros(3) if dock_offset is None else np.asarray(dock_offset, dtype=float)
         self._arm = self.task.arm_qpos()
         self._grip = 1.0
         self._base = np.zeros(3)
@@ -167,7 +172,7 @@ class Expert:
         layout = task.layout
         cube_x, cube_y, _ = task.cube_pose()[:3]
         yaw = face_yaw(task.cube_pose()[3:])  # closing direction: the cube face nearest to the robot's heading
-        dock = np.array([cube_x - layout.dock, cube_y, 0.0])
+        dock = np.array([cube_x - layout.dock, cube_y, 0.0]) + self._dock_offset
         predock = dock - np.array([PREDOCK, 0.0, 0.0])
         grasp = np.array([cube_x, cube_y, TABLE_TOP + GRASP_HEIGHT])
         hover = grasp + np.array([0.0, 0.0, HOVER])

@@ -5,6 +5,7 @@
         [--command-noise arm=RAD,base=M_PER_S,correlation_s=S]
         [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M --perturbed-fraction F]
         [--native-rates [arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,base_command_hz=5,jitter_s=0.001]]
+        [--dock-error ahead=M,side=M,yaw=RAD,fraction=F]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
@@ -15,8 +16,10 @@ clean one (`command_noise`): demonstrations that show the way back from small er
 `--perturbation` applies one of `lerobot-eval`'s seeded perturbations (`perturbation`) to a
 seeded `--perturbed-fraction` of the episodes, and the expert, which replans from the true state,
 recovers: with `kind=cube,stage=grasp` the cube is taken from the gripper after the lift and the
-recording shows a lost grasp followed by a new one. Either option's episodes may fail; the exit
-status then stays 0 and the summary counts the successes.
+recording shows a lost grasp followed by a new one. `--dock-error` has the expert dock at a
+seeded offset from its docking pose in a seeded share of the episodes and grasp from there
+(`dock_error`): demonstrations of the arm making up for the base. These options' episodes may
+fail; the exit status then stays 0 and the summary counts the successes.
 
 `--native-rates` samples every stream at the robot's own rate with clock jitter (`native_rates`)
 and holds base commands between their updates; each episode's summary reports how far the
@@ -36,6 +39,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .command_noise import CommandNoise
+from .dock_error import DockError
 from .errors import SimOptionError
 from .layout import VARIANTS
 from .native_rates import NativeRates, TrueState
@@ -99,6 +103,7 @@ def record_episodes(
     perturbation: PerturbationOptions | None = None,
     perturbed_fraction: float = 1.0,
     rates: NativeRates | None = None,
+    dock_error: DockError | None = None,
 ) -> list[dict]:
     """Record `episodes` expert episodes; one summary per episode (path, seed, success, steps, stages, seconds).
 
@@ -107,7 +112,8 @@ def record_episodes(
     simulator's true state at its grid times (`conversion_check.alignment_errors`).
 
     `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at.
-    `perturbation` applies to the episodes `perturbed(seed, perturbed_fraction)` selects.
+    `perturbation` applies to the episodes `perturbed(seed, perturbed_fraction)` selects; `dock_error`
+    to those its own seeded draw selects, whose summaries give the `dock_offset`.
     """
     from .conversion_check import alignment_errors
     from .expert import Expert
@@ -131,9 +137,10 @@ def record_episodes(
             push = perturbation is not None and perturbed(episode_seed, perturbed_fraction)
             shove = Perturbation(perturbation, CONTROL_HZ) if push else None
             truth = TrueState() if rates is not None else None
+            offset = dock_error.offset(episode_seed) if dock_error is not None else None
             log, success = record_rollout(
-                task, episode_seed, expert.commands(), CONTROL_HZ // camera_hz, depth, progress, process, shove,
-                rates, truth,
+                task, episode_seed, expert.commands(offset), CONTROL_HZ // camera_hz, depth, progress, process,
+                shove, rates, truth,
             )  # fmt: skip
             path = write_raw_episode(
                 episode_path(raw_root, folder, episode_seed),
@@ -150,6 +157,7 @@ def record_episodes(
                     "success": success,
                     "attempts": expert.attempts,
                     "perturbed": shove is not None and shove.steps_applied > 0,
+                    "dock_offset": None if offset is None else [round(float(v), 4) for v in offset],
                     "steps": len(log.samples["command"]["t"]),
                     "stages": {s: k for s, k in zip(STAGES, progress.first_step, strict=True) if k is not None},
                     "seconds": round(time.perf_counter() - started, 2),
@@ -194,6 +202,15 @@ def main(argv: list[str] | None = None) -> int:
         help="record each stream at its own rate, jittered (arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,"
         "base_command_hz=5,jitter_s=0.001 by default) and check the converter's alignment against the true state",
     )
+    parser.add_argument(
+        "--dock-error",
+        type=lambda text: parse_options(text, DockError, "--dock-error"),
+        nargs="?",
+        const=DockError(),
+        default=None,
+        help="the expert docks at a seeded offset and grasps from there (ahead=0.02,side=0.03,yaw=0.04,fraction=1 "
+        "by default)",
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}.")
@@ -212,11 +229,13 @@ def main(argv: list[str] | None = None) -> int:
         args.perturbation,
         args.perturbed_fraction,
         args.native_rates,
+        args.dock_error,
     )
     successes = sum(s["success"] for s in summaries)
     print(json.dumps({"episodes": summaries, "successes": successes}, indent=1))
     noisy = args.command_noise is not None and args.command_noise.active
-    return 0 if noisy or args.perturbation is not None or successes == len(summaries) else 1
+    off_path = noisy or args.perturbation is not None or args.dock_error is not None
+    return 0 if off_path or successes == len(summaries) else 1
 
 
 if __name__ == "__main__":
