@@ -68,7 +68,8 @@ PUSHED = ["--perturbation", "kind=base,stage=approach,delay_s=0.5,distance=0.05,
           "--perturbed-fraction", "0.5"]  # fmt: skip
 # Demonstrations that grasp from an imperfect dock: in a seeded half of them the expert docks up to
 # 2 cm ahead or behind, 3 cm to the side and 0.04 rad off its docking pose (the models' docking
-# errors) and its arm makes up for it; the expert completes 8 of 8. With the pushes, both.
+# errors) and its arm makes up for it; the expert completes 8 of 8 alone and 40 of 40 with the
+# pushes, each at its first attempt.
 DOCK_ERROR = ["--dock-error", "ahead=0.02,side=0.03,yaw=0.04,fraction=0.5"]
 DEMONSTRATIONS = {
     "clean": [],
