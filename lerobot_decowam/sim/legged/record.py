@@ -81,6 +81,15 @@ def parse_options(text: str, options: type, flag: str) -> object:
         raise argparse.ArgumentTypeError(f"{flag}: {error}") from None
 
 
+def add_options_flag(
+    parser: argparse.ArgumentParser, flag: str, options: type, summary: str, bare: bool = False
+) -> None:
+    """`flag name=value,...` parsed into the dataclass `options` (None when absent); with `bare`, the
+    flag alone gives the defaults."""
+    extra = {"nargs": "?", "const": options()} if bare else {}
+    parser.add_argument(flag, type=lambda text: parse_options(text, options, flag), default=None, help=summary, **extra)
+
+
 def perturbed(seed: int, fraction: float) -> bool:
     """Whether the episode of `seed` is perturbed: a seeded draw, the same for every run."""
     return bool(np.random.default_rng([seed, 0xFA]).random() < fraction)
@@ -180,36 +189,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--variant", choices=tuple(VARIANTS), default="transport")
     parser.add_argument("--camera-hz", type=int, choices=(15, 30), default=15, help="camera frame rate")
     parser.add_argument("--depth", action="store_true", help="also record each camera's depth (uint16 mm)")
-    parser.add_argument(
-        "--command-noise",
-        type=lambda text: parse_options(text, CommandNoise, "--command-noise"),
-        default=None,
-        help="noise on the executed commands: arm=RAD,base=M_PER_S,correlation_s=S",
+    add_options_flag(
+        parser, "--command-noise", CommandNoise, "noise on the executed commands: arm=RAD,base=M_PER_S,correlation_s=S"
     )
-    parser.add_argument(
+    add_options_flag(
+        parser,
         "--perturbation",
-        type=lambda text: parse_options(text, PerturbationOptions, "--perturbation"),
-        default=None,
-        help="a perturbation of lerobot-eval's: kind=cube|base,stage=STAGE,delay_s=S,distance=M,yaw=RAD",
+        PerturbationOptions,
+        "a perturbation of lerobot-eval's: kind=cube|base,stage=STAGE,delay_s=S,distance=M,yaw=RAD",
     )
     parser.add_argument("--perturbed-fraction", type=float, default=1.0, help="share of episodes perturbed")
-    parser.add_argument(
+    add_options_flag(
+        parser,
         "--native-rates",
-        type=lambda text: parse_options(text, NativeRates, "--native-rates"),
-        nargs="?",
-        const=NativeRates(),
-        default=None,
-        help="record each stream at its own rate, jittered (arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,"
+        NativeRates,
+        "record each stream at its own rate, jittered (arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,"
         "base_command_hz=5,jitter_s=0.001 by default) and check the converter's alignment against the true state",
+        bare=True,
     )
-    parser.add_argument(
+    add_options_flag(
+        parser,
         "--dock-error",
-        type=lambda text: parse_options(text, DockError, "--dock-error"),
-        nargs="?",
-        const=DockError(),
-        default=None,
-        help="the expert docks at a seeded offset and grasps from there (ahead=0.02,side=0.03,yaw=0.04,fraction=1 "
+        DockError,
+        "the expert docks at a seeded offset and grasps from there (ahead=0.02,side=0.03,yaw=0.04,fraction=1 "
         "by default)",
+        bare=True,
     )
     args = parser.parse_args(argv)
     if args.episodes < 1:
