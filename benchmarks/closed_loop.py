@@ -25,8 +25,9 @@ docking pose, and the expert drives back; `dock_error` has the expert dock off i
 in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both.
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
-(`--policy.action_noise_scale=0`), without training. Each set of demonstrations and schedule has
-its own BENCHMARKS.md section.
+(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`) or replanning every 4 actions
+(`--policy.n_action_steps=4`, `decowam_stage1_replan4`), without training. Each set of
+demonstrations and schedule has its own BENCHMARKS.md section.
 """
 
 from __future__ import annotations
@@ -80,6 +81,11 @@ DEMONSTRATIONS = {
 }
 
 
+# Inference settings a trained DECOWAM is evaluated with again: deterministic sampling from the mean
+# noise, and replanning every 4 actions (0.27 s) instead of 8.
+SAMPLING_VARIANTS = {"noise0": {"action_noise_scale": 0.0}, "replan4": {"n_action_steps": 4}}
+
+
 def decowam_models(schedule: str) -> dict[str, dict]:
     """DECOWAM's three runs: Stage 1 for N steps, its control for N+M, Stage 2 from the N-step checkpoint.
 
@@ -108,15 +114,10 @@ def decowam_models(schedule: str) -> dict[str, dict]:
         },
         # Sampling variants: a trained model's checkpoint evaluated and replayed with other inference
         # settings, no training of their own (`evaluates`); not in any family `make bench` runs.
-        "decowam_stage1_noise0": {
-            "family": "decowam_sampling",
-            "evaluates": "decowam_stage1",
-            "policy": {"action_noise_scale": 0.0},
-        },
-        "decowam_stage2_noise0": {
-            "family": "decowam_sampling",
-            "evaluates": "decowam_stage2",
-            "policy": {"action_noise_scale": 0.0},
+        **{
+            f"{base}_{variant}": {"family": "decowam_sampling", "evaluates": base, "policy": policy}
+            for base in ("decowam_stage1", "decowam_stage2")
+            for variant, policy in SAMPLING_VARIANTS.items()
         },
     }
 
