@@ -22,7 +22,9 @@ of them have the cube taken from the gripper just after the lift, so the expert'
 is recorded, and every command is executed with small arm noise (`record --command-noise`);
 `--demonstrations pushed` records `PUSHED`: half of them have the base pushed off its way to the
 docking pose, and the expert drives back; `dock_error` has the expert dock off its docking pose
-in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both.
+in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both;
+`pushed_docked` pushes every base once, half on the way to the dock as `pushed` does and half
+just after docking, where the expert's arm makes up for the push.
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.action_noise_scale=0`, `decowam_stage1_noise0`) or replanning every 4 actions
@@ -65,8 +67,15 @@ RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05",
 # base is pushed 5 cm in a seeded direction and turned 0.04 rad, 0.5 s after the cube entered its
 # reach region, and the expert drives back. The size is that of the docking errors the models make
 # (they stop 3-5 cm closer than the expert and up to 0.04 rad off); the expert completes 8 of 8.
-PUSHED = ["--perturbation", "kind=base,stage=approach,delay_s=0.5,distance=0.05,yaw=0.04,duration_s=0.4",
-          "--perturbed-fraction", "0.5"]  # fmt: skip
+PUSH = "kind=base,stage=approach,delay_s=0.5,distance=0.05,yaw=0.04,duration_s=0.4"
+PUSHED = ["--perturbation", PUSH, "--perturbed-fraction", "0.5"]
+# Demonstrations that show the arm making up for a docking error it can see: every episode is pushed
+# once, half of them as in PUSHED and half right after the base docked (1.2 s after the cube entered
+# its reach region, the expert docks 1.2 s after it on this task), 4 cm in a seeded direction and
+# 0.04 rad over 0.3 s while the arm moves to hover. The expert does not re-dock during the grasp: it
+# solves the descent from the base pose it then has (12 of 12 completed at the first attempt).
+PUSH_DOCKED = "kind=base,stage=approach,delay_s=1.2,distance=0.04,yaw=0.04,duration_s=0.3"
+PUSHED_TWICE = ["--perturbation", PUSH, "--perturbation", PUSH_DOCKED, "--perturbed-fraction", "1.0"]
 # Demonstrations that grasp from an imperfect dock: in a seeded half of them the expert docks up to
 # 2 cm ahead or behind, 3 cm to the side and 0.04 rad off its docking pose (the models' docking
 # errors) and its arm makes up for it; the expert completes 8 of 8 alone and 40 of 40 with the
@@ -78,6 +87,7 @@ DEMONSTRATIONS = {
     "pushed": PUSHED,
     "dock_error": DOCK_ERROR,
     "pushed_dock_error": [*PUSHED, *DOCK_ERROR],
+    "pushed_docked": PUSHED_TWICE,
 }
 
 

@@ -12,6 +12,8 @@ import pytest
 
 from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.command_noise import CommandNoise
+from lerobot_decowam.sim.legged.perturbation import PerturbationOptions
+from lerobot_decowam.sim.legged.record import chosen_perturbation
 from lerobot_decowam.sim.legged.record import main as record_main
 
 from .test_legged import python
@@ -102,3 +104,14 @@ def test_recorded_noise_and_a_lost_grasp_show_the_expert_recovering(tmp_path):
     assert len(missed["qpos"]) > len(clean["qpos"]) + 3 * 30
     grasp, transport = missed["first_step"][1:3]
     assert transport - grasp > clean["first_step"][2] - clean["first_step"][1] + 3 * 30
+
+
+def test_several_perturbations_are_shared_out_between_the_perturbed_episodes_by_seed():
+    on_the_way = PerturbationOptions(kind="base", delay_s=0.5)
+    docked = PerturbationOptions(kind="base", delay_s=1.2, distance=0.04)
+    seeds = range(100, 140)
+    chosen = [chosen_perturbation(seed, [on_the_way, docked]) for seed in seeds]
+    assert chosen == [chosen_perturbation(seed, [on_the_way, docked]) for seed in seeds]
+    assert 10 <= chosen.count(docked) <= 30 and chosen.count(on_the_way) + chosen.count(docked) == len(seeds)
+    # One perturbation alone is every perturbed episode's, as before there could be several.
+    assert all(chosen_perturbation(seed, [docked]) is docked for seed in seeds)

@@ -3,7 +3,7 @@
     python -m lerobot_decowam.sim.legged.record --raw-root DIR --episodes N --seed S \\
         [--camera-size HxW] [--task-folder NAME] [--variant transport|short|near] [--camera-hz 15|30] [--depth]
         [--command-noise arm=RAD,base=M_PER_S,correlation_s=S]
-        [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M --perturbed-fraction F]
+        [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M [--perturbation ...] --perturbed-fraction F]
         [--native-rates [arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,base_command_hz=5,jitter_s=0.001]]
         [--dock-error ahead=M,side=M,yaw=RAD,fraction=F]
 
@@ -16,7 +16,8 @@ clean one (`command_noise`): demonstrations that show the way back from small er
 `--perturbation` applies one of `lerobot-eval`'s seeded perturbations (`perturbation`) to a
 seeded `--perturbed-fraction` of the episodes, and the expert, which replans from the true state,
 recovers: with `kind=cube,stage=grasp` the cube is taken from the gripper after the lift and the
-recording shows a lost grasp followed by a new one. `--dock-error` has the expert dock at a
+recording shows a lost grasp followed by a new one. Given several times, each perturbed episode
+gets one of them, a seeded choice (`chosen_perturbation`). `--dock-error` has the expert dock at a
 seeded offset from its docking pose in a seeded share of the episodes and grasp from there
 (`dock_error`): demonstrations of the arm making up for the base. These options' episodes may
 fail; the exit status then stays 0 and the summary counts the successes.
@@ -33,6 +34,7 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -82,17 +84,25 @@ def parse_options(text: str, options: type, flag: str) -> object:
 
 
 def add_options_flag(
-    parser: argparse.ArgumentParser, flag: str, options: type, summary: str, bare: bool = False
+    parser: argparse.ArgumentParser, flag: str, options: type, summary: str, bare: bool = False, repeat: bool = False
 ) -> None:
     """`flag name=value,...` parsed into the dataclass `options` (None when absent); with `bare`, the
-    flag alone gives the defaults."""
-    extra = {"nargs": "?", "const": options()} if bare else {}
+    flag alone gives the defaults; with `repeat`, the flag may be given several times (a list)."""
+    extra = {"nargs": "?", "const": options()} if bare else {"action": "append"} if repeat else {}
     parser.add_argument(flag, type=lambda text: parse_options(text, options, flag), default=None, help=summary, **extra)
 
 
 def perturbed(seed: int, fraction: float) -> bool:
     """Whether the episode of `seed` is perturbed: a seeded draw, the same for every run."""
     return bool(np.random.default_rng([seed, 0xFA]).random() < fraction)
+
+
+def chosen_perturbation(seed: int, perturbations: Sequence[PerturbationOptions]) -> PerturbationOptions:
+    """Which of `perturbations` a perturbed episode of `seed` gets: a seeded choice on a stream of its
+    own, so that one perturbation alone selects the same episodes as before."""
+    if len(perturbations) == 1:
+        return perturbations[0]
+    return perturbations[int(np.random.default_rng([seed, 0xFB]).integers(len(perturbations)))]
 
 
 def episode_path(raw_root: Path, task_folder: str, seed: int) -> Path:
@@ -109,7 +119,7 @@ def record_episodes(
     camera_hz: int = 15,
     depth: bool = False,
     noise: CommandNoise | None = None,
-    perturbation: PerturbationOptions | None = None,
+    perturbations: Sequence[PerturbationOptions] = (),
     perturbed_fraction: float = 1.0,
     rates: NativeRates | None = None,
     dock_error: DockError | None = None,
@@ -121,8 +131,9 @@ def record_episodes(
     simulator's true state at its grid times (`conversion_check.alignment_errors`).
 
     `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at.
-    `perturbation` applies to the episodes `perturbed(seed, perturbed_fraction)` selects; `dock_error`
-    to those its own seeded draw selects, whose summaries give the `dock_offset`.
+    One of `perturbations` (`chosen_perturbation`) applies to each episode `perturbed(seed,
+    perturbed_fraction)` selects, and its summary names it; `dock_error` applies to those its own
+    seeded draw selects, whose summaries give the `dock_offset`.
     """
     from .conversion_check import alignment_errors
     from .expert import Expert
@@ -143,8 +154,8 @@ def record_episodes(
             started = time.perf_counter()
             episode_seed = seed + i
             process = noise.process(episode_seed) if noise is not None and noise.active else None
-            push = perturbation is not None and perturbed(episode_seed, perturbed_fraction)
-            shove = Perturbation(perturbation, CONTROL_HZ) if push else None
+            push = bool(perturbations) and perturbed(episode_seed, perturbed_fraction)
+            shove = Perturbation(chosen_perturbation(episode_seed, perturbations), CONTROL_HZ) if push else None
             truth = TrueState() if rates is not None else None
             offset = dock_error.offset(episode_seed) if dock_error is not None else None
             log, success = record_rollout(
@@ -166,6 +177,7 @@ def record_episodes(
                     "success": success,
                     "attempts": expert.attempts,
                     "perturbed": shove is not None and shove.steps_applied > 0,
+                    "perturbation": None if shove is None else dataclasses.asdict(shove.options),
                     "dock_offset": None if offset is None else [round(float(v), 4) for v in offset],
                     "steps": len(log.samples["command"]["t"]),
                     "stages": {s: k for s, k in zip(STAGES, progress.first_step, strict=True) if k is not None},
@@ -196,7 +208,9 @@ def main(argv: list[str] | None = None) -> int:
         parser,
         "--perturbation",
         PerturbationOptions,
-        "a perturbation of lerobot-eval's: kind=cube|base,stage=STAGE,delay_s=S,distance=M,yaw=RAD",
+        "a perturbation of lerobot-eval's: kind=cube|base,stage=STAGE,delay_s=S,distance=M,yaw=RAD; "
+        "given several times, each perturbed episode gets one of them",
+        repeat=True,
     )
     parser.add_argument("--perturbed-fraction", type=float, default=1.0, help="share of episodes perturbed")
     add_options_flag(
@@ -230,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         args.camera_hz,
         args.depth,
         args.command_noise,
-        args.perturbation,
+        args.perturbation or (),
         args.perturbed_fraction,
         args.native_rates,
         args.dock_error,
