@@ -1,7 +1,8 @@
 """The closed-loop benchmark on the simulated legged manipulator (`make bench`; hours on a 2-core CPU).
 
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
-        [--work outputs/bench/TASK] [--episodes 50] [--demos 80] [--demonstrations clean|recovery|pushed]
+        [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
+        [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked]
         [--schedule constant|cosine]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
