@@ -46,7 +46,8 @@ demo: install
 # `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout, `DEMONSTRATIONS=recovery`
 # demonstrations that show a lost grasp and the expert's new attempt, `DEMONSTRATIONS=pushed` the base
 # pushed off its way to the docking pose and driven back, `DEMONSTRATIONS=dock_error` the expert docking
-# off its docking pose and grasping from there; `SCHEDULE=cosine` decays DECOWAM's learning rate.
+# off its docking pose and grasping from there, `DEMONSTRATIONS=pushed_docked` the base pushed once,
+# before or just after it docked; `SCHEDULE=cosine` decays DECOWAM's learning rate.
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80
