@@ -71,10 +71,11 @@ RECOVERY = ["--perturbation", "kind=cube,stage=grasp,delay_s=0.3,distance=0.05",
 PUSH = "kind=base,stage=approach,delay_s=0.5,distance=0.05,yaw=0.04,duration_s=0.4"
 PUSHED = ["--perturbation", PUSH, "--perturbed-fraction", "0.5"]
 # Demonstrations that show the arm making up for a docking error it can see: every episode is pushed
-# once, half of them as in PUSHED and half right after the base docked (1.2 s after the cube entered
-# its reach region, the expert docks 1.2 s after it on this task), 4 cm in a seeded direction and
-# 0.04 rad over 0.3 s while the arm moves to hover. The expert does not re-dock during the grasp: it
-# solves the descent from the base pose it then has (12 of 12 completed at the first attempt).
+# once, a seeded half of them as in PUSHED and the others right after the base docked (1.2 s after the
+# cube entered its reach region, when the expert docks on the near and short variants), 4 cm in a
+# seeded direction and 0.04 rad over 0.3 s while the arm moves to hover. The expert does not re-dock
+# during the grasp: it solves the descent from the base pose it then has (seeds 100-139: 40 of 40
+# completed, 38 at the first attempt).
 PUSH_DOCKED = "kind=base,stage=approach,delay_s=1.2,distance=0.04,yaw=0.04,duration_s=0.3"
 PUSHED_TWICE = ["--perturbation", PUSH, "--perturbation", PUSH_DOCKED, "--perturbed-fraction", "1.0"]
 # Demonstrations that grasp from an imperfect dock: in a seeded half of them the expert docks up to
