@@ -88,7 +88,9 @@ def add_options_flag(
 ) -> None:
     """`flag name=value,...` parsed into the dataclass `options` (None when absent); with `bare`, the
     flag alone gives the defaults; with `repeat`, the flag may be given several times (a list)."""
-    extra = {"nargs": "?", "const": options()} if bare else {"action": "append"} if repeat else {}
+    extra = {"nargs": "?", "const": options()} if bare else {}
+    if repeat:
+        extra["action"] = "append"
     parser.add_argument(flag, type=lambda text: parse_options(text, options, flag), default=None, help=summary, **extra)
 
 
@@ -99,9 +101,7 @@ def perturbed(seed: int, fraction: float) -> bool:
 
 def chosen_perturbation(seed: int, perturbations: Sequence[PerturbationOptions]) -> PerturbationOptions:
     """Which of `perturbations` a perturbed episode of `seed` gets: a seeded choice on a stream of its
-    own, so that one perturbation alone selects the same episodes as before."""
-    if len(perturbations) == 1:
-        return perturbations[0]
+    own, so that `perturbed` selects the same episodes however many there are."""
     return perturbations[int(np.random.default_rng([seed, 0xFB]).integers(len(perturbations)))]
 
 
