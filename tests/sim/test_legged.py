@@ -341,17 +341,18 @@ import json, sys
 import numpy as np
 from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.expert import Expert
+from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions
 from lerobot_decowam.sim.legged.progress import StageTracker
 from lerobot_decowam.sim.legged.rollout import record_rollout
-from lerobot_decowam.sim.legged.task import LeggedPickPlace
+from lerobot_decowam.sim.legged.task import CONTROL_HZ, LeggedPickPlace
 
-class Conditions(StageTracker):
+class Conditions(EpisodeMonitor):
     def reset(self):
         super().reset()
         self.history = []
-    def update(self, conditions):
+    def update(self, conditions, *state):
         self.history.append([bool(c) for c in conditions])
-        return super().update(conditions)
+        return super().update(conditions, *state)
 
 def held(commands):
     for command in commands:
@@ -361,8 +362,8 @@ def held(commands):
         yield command
 
 task = LeggedPickPlace("short", camera_size=None)
-conditions = Conditions()
-log, success = record_rollout(task, int(sys.argv[1]), held(Expert(task).commands()), progress=conditions)
+conditions = Conditions(MeasureOptions(), CONTROL_HZ)
+log, success = record_rollout(task, int(sys.argv[1]), held(Expert(task).commands()), monitor=conditions)
 task.close()
 commands = np.zeros((len(log.samples["command"]["t"]), interface.DIM), np.float32)
 commands[:, interface.ARM] = log.array("command", "arm")
@@ -379,7 +380,7 @@ for step in range((len(conditions.history) - 1) // 2):
     if conditions.history[2 * step + 2][-1]:
         break
 print(json.dumps({"commands": policy_rate.tolist(), "success": success, "rewards": rewards,
-                  "first_steps": conditions.first_step}))
+                  "first_steps": conditions.stages.first_step}))
 """
 
 

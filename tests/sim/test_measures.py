@@ -99,11 +99,12 @@ def test_perturbations_are_seeded_start_at_their_trigger_and_spread_the_push():
     a, b, c = (Perturbation(options, control_hz=30) for _ in range(3))
     a.reset(5), b.reset(5), c.reset(6)
     assert np.array_equal(a.direction, b.direction) and not np.array_equal(a.direction, c.direction)
-    first = [None] * len(STAGES)
-    a.arm(first)
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    feed(monitor, [(APPROACH, [-0.86, 0.0, 0.0], STILL)] * 40)
+    a.arm(monitor)
     assert a.start_step is None and a.base_increment(100) is None  # not triggered yet
-    first[STAGES.index("grasp")] = 40
-    a.arm(first)
+    feed(monitor, [(GRASP, [-0.86, 0.0, 0.0], STILL)])  # the grasp at step 40
+    a.arm(monitor)
     assert a.start_step == 40 + 15
     assert a.base_increment(54) is None
     pushes = [a.base_increment(step) for step in range(55, 80)]
@@ -118,11 +119,33 @@ def test_perturbations_are_seeded_start_at_their_trigger_and_spread_the_push():
 def test_the_cube_is_put_back_once_beside_its_start():
     perturbation = Perturbation(PerturbationOptions(kind="cube", stage="transport", delay_s=0.0, distance=0.1), 30)
     perturbation.reset(3)
-    first = [1, 2, 3, None, None]
-    perturbation.arm(first)
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    feed(
+        monitor,
+        [
+            (NONE, [-1.2, 0.0, 0.0], MOVING),
+            (APPROACH, [-0.86, 0.0, 0.0], STILL),
+            (TRANSPORT, [-0.86, 0.1, 0.0], MOVING),
+        ],
+    )
+    perturbation.arm(monitor)
+    assert perturbation.start_step == 2  # transport reached at step 2, no delay
     pose = perturbation.cube_pose(3, np.array([-0.15, 0.2]))
     assert pose[0] == -0.15 and abs(pose[1] - 0.2) == pytest.approx(0.1) and abs(pose[2]) <= np.pi / 4
     assert perturbation.cube_pose(4, np.array([-0.15, 0.2])) is None  # once
+
+
+def test_a_push_at_docking_waits_for_the_base_to_stop_in_reach_not_for_the_approach():
+    push = Perturbation(PerturbationOptions(kind="base", stage="dock", delay_s=0.1, distance=0.04), control_hz=30)
+    push.reset(0)
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    feed(monitor, [(NONE, [-1.2, 0.0, 0.0], MOVING)] + [(APPROACH, [-0.9, 0.0, 0.0], MOVING)] * 5)
+    push.arm(monitor)
+    assert monitor.trigger_step("approach") == 1 and push.start_step is None  # in reach, still driving
+    feed(monitor, [(APPROACH, [-0.86, 0.0, 0.0], STILL)])  # stopped in reach at step 6: docked
+    push.arm(monitor)
+    assert monitor.trigger_step("dock") == 6 and push.start_step == 6 + 3
+    assert monitor.trigger_step("start") == 0 and monitor.trigger_step("grasp") is None
 
 
 def test_each_perturbation_starts_at_its_own_stage_unless_told():
@@ -136,6 +159,7 @@ def test_each_perturbation_starts_at_its_own_stage_unless_told():
     [
         (lambda: PerturbationOptions(kind="push"), "kind must be one of"),
         (lambda: PerturbationOptions(stage="success"), "stage must be one of"),
+        (lambda: PerturbationOptions(stage="docked"), "stage must be one of"),
         (lambda: PerturbationOptions(distance=-0.1), "distance must not be negative"),
         (lambda: MeasureOptions(reach_min=1.0, reach_max=0.9), "reach_min < reach_max"),
         (lambda: MeasureOptions(drift=0.0), "drift must be positive"),

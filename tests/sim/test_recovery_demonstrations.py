@@ -63,8 +63,8 @@ import json, sys
 import numpy as np
 from lerobot_decowam.sim.legged.command_noise import CommandNoise
 from lerobot_decowam.sim.legged.expert import Expert
+from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions
 from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
-from lerobot_decowam.sim.legged.progress import StageTracker
 from lerobot_decowam.sim.legged.rollout import record_rollout
 from lerobot_decowam.sim.legged.task import CONTROL_HZ, LeggedPickPlace
 
@@ -75,21 +75,25 @@ runs = {
     "noisy": {"noise": CommandNoise(arm=0.01).process(100)},
     "missed": {"perturbation": Perturbation(
         PerturbationOptions(kind="cube", stage="grasp", delay_s=0.3, distance=0.05), CONTROL_HZ)},
+    "docked": {"perturbation": Perturbation(
+        PerturbationOptions(kind="base", stage="dock", delay_s=0.0, distance=0.04, duration_s=0.3), CONTROL_HZ)},
 }
 for name, options in runs.items():
-    progress = StageTracker()
-    log, success = record_rollout(task, 100, expert.commands(), progress=progress, **options)
-    out[name] = {"success": success, "attempts": expert.attempts, "first_step": progress.first_step,
+    monitor = EpisodeMonitor(MeasureOptions(), CONTROL_HZ)
+    log, success = record_rollout(task, 100, expert.commands(), monitor=monitor, **options)
+    out[name] = {"success": success, "attempts": expert.attempts, "first_step": monitor.stages.first_step,
                  "qpos": log.array("arm", "qpos").tolist(), "command": log.array("command", "arm").tolist(),
+                 "dock_step": monitor.dock_step, "applied_at_s": options["perturbation"].record()["applied_at_s"]
+                 if "perturbation" in options else None,
                  "cube_moves": options["perturbation"].steps_applied if "perturbation" in options else 0}
 task.close()
 print(json.dumps(out))
 """
 
 
-def test_recorded_noise_and_a_lost_grasp_show_the_expert_recovering(tmp_path):
+def test_recorded_noise_a_lost_grasp_and_a_push_at_docking_show_the_expert_recovering(tmp_path):
     runs = json.loads(python("-c", RECOVERY, cwd=tmp_path))
-    clean, noisy, missed = runs["clean"], runs["noisy"], runs["missed"]
+    clean, noisy, missed, docked = runs["clean"], runs["noisy"], runs["missed"], runs["docked"]
     assert clean["success"] and clean["attempts"] == 1
     # Noise moves the arm off the clean path; the log keeps the commands the expert gave, which the
     # measured joints then follow less closely (by 0.005 rad on average here).
@@ -104,6 +108,10 @@ def test_recorded_noise_and_a_lost_grasp_show_the_expert_recovering(tmp_path):
     assert len(missed["qpos"]) > len(clean["qpos"]) + 3 * 30
     grasp, transport = missed["first_step"][1:3]
     assert transport - grasp > clean["first_step"][2] - clean["first_step"][1] + 3 * 30
+    # A push at docking starts when the base stops in reach, some time after it first came in reach,
+    # and the docking time is the same as the clean episode's: the push comes after it.
+    assert docked["dock_step"] == clean["dock_step"] > clean["first_step"][0]
+    assert docked["applied_at_s"] == docked["dock_step"] / 30
 
 
 def test_several_perturbations_are_shared_out_between_the_perturbed_episodes_by_seed():

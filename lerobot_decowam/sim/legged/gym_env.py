@@ -122,14 +122,8 @@ class LeggedPickPlaceEnv(gym.Env):
         return self._observation(), {"is_success": False, "stages_reached": reached}
 
     def _update_monitor(self) -> int:
-        task = self._task
-        reached = self._monitor.update(
-            task.stage_conditions(self._monitor.options),
-            task.base_pose_xy_yaw(),
-            task.base_velocity(),
-            task.cube_pose()[:2],
-        )
-        self._perturbation.arm(self._monitor.stages.first_step)
+        reached = self._task.update_monitor(self._monitor)
+        self._perturbation.arm(self._monitor)
         return reached
 
     def step(self, action: np.ndarray):

@@ -34,6 +34,9 @@ from .errors import SimOptionError
 from .progress import STAGES, StageTracker
 
 GRASP, PLACEMENT, SUCCESS = STAGES.index("grasp"), STAGES.index("placement"), STAGES.index("success")
+# The moments of an episode something can be timed from (`EpisodeMonitor.trigger_step`), in the order
+# the expert meets them: the reset, the base's approach, its docking, then the later stages.
+TRIGGERS = ("start", STAGES[0], "dock", *STAGES[1:-1])
 
 
 @dataclass(frozen=True)
@@ -149,6 +152,16 @@ class EpisodeMonitor:
     @property
     def fraction(self) -> float:
         return self.stages.fraction
+
+    def trigger_step(self, trigger: str) -> int | None:
+        """The control step `trigger` (one of `TRIGGERS`) happened at, or None while it has not."""
+        if trigger == "start":
+            return 0
+        if trigger == "dock":
+            return self.dock_step
+        if trigger not in TRIGGERS:
+            raise ValueError(f"trigger must be one of {TRIGGERS}, got {trigger!r}.")
+        return self.stages.first_step[STAGES.index(trigger)]
 
     def seconds(self, step: int | None) -> float | None:
         return None if step is None else step / self.control_hz

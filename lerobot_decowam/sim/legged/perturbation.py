@@ -1,7 +1,8 @@
 """Seeded perturbations for the robustness measures: the base displaced (BDP) or the cube taken away (AR).
 
-A perturbation starts `delay_s` after its trigger: the episode's start (`stage="start"`) or the
-first arrival of a stage. Its size and direction are drawn from a generator seeded by the
+A perturbation starts `delay_s` after its trigger: the episode's start (`stage="start"`), the
+first arrival of a stage, or the base's docking (`stage="dock"`: stopped in the reach region, as
+`measures.EpisodeMonitor` defines it). Its size and direction are drawn from a generator seeded by the
 episode seed alone (a stream apart from the layout's), so every model meets the same
 perturbation at the same seed, though not at the same moment if it reaches the stage later.
 
@@ -21,20 +22,20 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .errors import SimOptionError
-from .progress import STAGES
+from .measures import TRIGGERS
 
 if TYPE_CHECKING:  # the simulator itself: this module stays numpy-only for the env's config
+    from .measures import EpisodeMonitor
     from .task import LeggedPickPlace
 
 KINDS = ("none", "base", "cube")
-TRIGGERS = ("start", *STAGES[:-1])
 DEFAULT_TRIGGER = {"none": "start", "base": "approach", "cube": "transport"}  # where `stage` is not given
 STREAM = 7_2025  # the generator stream of perturbations: np.random.default_rng([seed, STREAM])
 
 
 @dataclass(frozen=True)
 class PerturbationOptions:
-    """`kind` none | base | cube; `stage` start or a stage before success; sizes in metres and radians."""
+    """`kind` none | base | cube; `stage` one of `measures.TRIGGERS`; sizes in metres and radians."""
 
     kind: str = "none"
     stage: str | None = None  # default: approach for a base push, transport for the cube
@@ -80,11 +81,11 @@ class Perturbation:
     def _steps(self, seconds: float) -> int:
         return round(seconds * self.control_hz)
 
-    def arm(self, first_step: list[int | None]) -> None:
-        """Start the clock at the trigger; `first_step` is `StageTracker.first_step` so far."""
+    def arm(self, monitor: EpisodeMonitor) -> None:
+        """Start the clock once `monitor`, fed every control step so far, has seen the trigger."""
         if not self.active or self.start_step is not None:
             return
-        triggered = 0 if self.options.stage == "start" else first_step[STAGES.index(self.options.stage)]
+        triggered = monitor.trigger_step(self.options.stage)
         if triggered is not None:
             self.start_step = triggered + self._steps(self.options.delay_s)
 

@@ -130,15 +130,17 @@ def record_episodes(
     `rates.camera_hz`) and each summary adds `alignment`: the converter's aligned output against the
     simulator's true state at its grid times (`conversion_check.alignment_errors`).
 
-    `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at.
+    `stages` maps each stage of `progress.STAGES` the episode reached to the control step it was reached at,
+    and `dock_step` is the step the base docked at (`measures.EpisodeMonitor`), None if it did not.
     One of `perturbations` (`chosen_perturbation`) applies to each episode `perturbed(seed,
     perturbed_fraction)` selects, and its summary names it; `dock_error` applies to those its own
     seeded draw selects, whose summaries give the `dock_offset`.
     """
     from .conversion_check import alignment_errors
     from .expert import Expert
+    from .measures import EpisodeMonitor, MeasureOptions
     from .perturbation import Perturbation
-    from .progress import STAGES, StageTracker
+    from .progress import STAGES
     from .rollout import record_rollout
     from .task import CONTROL_HZ, INSTRUCTION, LeggedPickPlace
 
@@ -148,7 +150,7 @@ def record_episodes(
     task = LeggedPickPlace(variant, camera_size=camera_size)
     expert = Expert(task)
     summaries = []
-    progress = StageTracker()
+    monitor = EpisodeMonitor(MeasureOptions(), CONTROL_HZ)
     try:
         for i in tqdm(range(episodes), desc="record", unit="episode"):
             started = time.perf_counter()
@@ -159,7 +161,7 @@ def record_episodes(
             truth = TrueState() if rates is not None else None
             offset = dock_error.offset(episode_seed) if dock_error is not None else None
             log, success = record_rollout(
-                task, episode_seed, expert.commands(offset), CONTROL_HZ // camera_hz, depth, progress, process,
+                task, episode_seed, expert.commands(offset), CONTROL_HZ // camera_hz, depth, monitor, process,
                 shove, rates, truth,
             )  # fmt: skip
             path = write_raw_episode(
@@ -180,7 +182,8 @@ def record_episodes(
                     "perturbation": None if shove is None else dataclasses.asdict(shove.options),
                     "dock_offset": None if offset is None else [round(float(v), 4) for v in offset],
                     "steps": len(log.samples["command"]["t"]),
-                    "stages": {s: k for s, k in zip(STAGES, progress.first_step, strict=True) if k is not None},
+                    "stages": {s: k for s, k in zip(STAGES, monitor.stages.first_step, strict=True) if k is not None},
+                    "dock_step": monitor.dock_step,
                     "seconds": round(time.perf_counter() - started, 2),
                 }
             )

@@ -20,9 +20,9 @@ import numpy as np
 
 from . import interface
 from .command_noise import NoiseProcess
+from .measures import EpisodeMonitor
 from .native_rates import SENSOR_STREAMS, NativeRates, TrueState, stream_clocks
 from .perturbation import Perturbation
-from .progress import StageTracker
 from .raw_recorder import EpisodeLog
 from .task import CAMERAS, LeggedPickPlace
 
@@ -90,7 +90,7 @@ def record_rollout(
     commands: Iterable[np.ndarray],
     camera_every: int = 2,
     depth: bool = False,
-    progress: StageTracker | None = None,
+    monitor: EpisodeMonitor | None = None,
     noise: NoiseProcess | None = None,
     perturbation: Perturbation | None = None,
     rates: NativeRates | None = None,
@@ -99,9 +99,9 @@ def record_rollout(
     """Reset to `seed`, apply `commands` (each (14,), read lazily) and return (log, success at the end).
 
     With `depth`, every camera sample also carries a uint16 depth image in millimetres.
-    `progress`, when given, is reset and then updated at every control step, the reset included.
+    `monitor`, when given, is reset and then fed at every control step, the reset included.
     `noise`, when given, maps each logged command to the one executed. `perturbation`, reset to
-    `seed` here and triggered by `progress`'s stages, is applied before each control step as
+    `seed` here and triggered by what `monitor` sees, is applied before each control step as
     `lerobot-eval` applies it. With `rates`, `camera_every` is unused and `truth`, when given,
     receives the true state at every physics step and the command in force at every control step.
 
@@ -110,16 +110,16 @@ def record_rollout(
     """
     if camera_every < 1:
         raise ValueError(f"camera_every must be a positive number of control steps, got {camera_every}.")
-    if perturbation is not None and progress is None:
-        raise ValueError("a perturbation is triggered by stages: pass `progress` with it.")
+    if perturbation is not None and monitor is None:
+        raise ValueError("a perturbation is triggered by what the episode monitor sees: pass `monitor` with it.")
     task.reset_episode(seed)
     if perturbation is not None:
         perturbation.reset(seed)
-    if progress is not None:
-        progress.reset()
-        progress.update(task.stage_conditions())
+    if monitor is not None:
+        monitor.reset()
+        task.update_monitor(monitor)
         if perturbation is not None:
-            perturbation.arm(progress.first_step)
+            perturbation.arm(monitor)
     log = EpisodeLog()
     if task.camera_size is not None:
         height, width = task.camera_size
@@ -157,10 +157,10 @@ def record_rollout(
                 perturbation.apply(task, k)
             executed = command.astype(np.float64)
             task.apply(executed if noise is None else noise(executed))
-            if progress is not None:
-                progress.update(task.stage_conditions())
+            if monitor is not None:
+                task.update_monitor(monitor)
                 if perturbation is not None:
-                    perturbation.arm(progress.first_step)
+                    perturbation.arm(monitor)
             k += 1
     finally:
         task.physics_step_hook = None

@@ -38,7 +38,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements, new_eleme
 
 from . import interface
 from .layout import CUBE_HALF, TABLE_TOP, VARIANTS, Layout, sample_layout
-from .measures import MeasureOptions, in_reach
+from .measures import EpisodeMonitor, MeasureOptions, in_reach
 from .progress import STAGES
 from .rendering import attach_context, render_rgb, render_rgbd
 
@@ -368,6 +368,12 @@ class LeggedPickPlace(Lift):
 
     def is_success(self) -> bool:
         return self.stage_conditions()[-1]
+
+    def update_monitor(self, monitor: EpisodeMonitor) -> int:
+        """Feed `monitor` this control step's state (stages under its options, base, cube); stages reached."""
+        return monitor.update(
+            self.stage_conditions(monitor.options), self.base_pose_xy_yaw(), self.base_velocity(), self.cube_pose()[:2]
+        )
 
     # ── perturbations ───────────────────────────────────────────────────────
 
