@@ -42,20 +42,23 @@ demo: install
 	HF_HUB_OFFLINE=1 $(PY) examples/demo.py
 
 # The closed-loop benchmark (hours; not part of CI): record, train, evaluate, rewrite BENCHMARKS.md.
-# `make bench MODEL=decowam` runs one model family alone (about two hours on a 2-core CPU);
+# `make bench MODEL=decowam_stage1 PERTURBATIONS=` runs one model alone (about two hours on a 2-core CPU);
 # `TASK=PickPlaceNear-v0 DEMOS=40` the task from nearly one layout, `DEMONSTRATIONS=recovery`
 # demonstrations that show a lost grasp and the expert's new attempt, `DEMONSTRATIONS=pushed` the base
 # pushed off its way to the docking pose and driven back, `DEMONSTRATIONS=dock_error` the expert docking
 # off its docking pose and grasping from there, `DEMONSTRATIONS=pushed_docked` the base pushed once,
-# before or just after it docked; `SCHEDULE=cosine` decays DECOWAM's learning rate.
+# before or just after it docked; `SCHEDULE=cosine` decays DECOWAM's learning rate. Every model is also
+# evaluated with the base pushed and with the cube taken (Table VII(b)); `PERTURBATIONS=` skips those.
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80
 DEMONSTRATIONS ?= clean
 SCHEDULE ?= constant
+PERTURBATIONS ?= base,cube
 bench: install
 	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL) \
-		--demonstrations $(DEMONSTRATIONS) --schedule $(SCHEDULE)
+		--demonstrations $(DEMONSTRATIONS) --schedule $(SCHEDULE) \
+		--perturbations '$(PERTURBATIONS)'
 
 # DECOWAM, ACT and Diffusion Policy on LeRobot's simulators from the same expert demonstrations:
 # `make bench-sims SIM=pusht` or `SIM=aloha` (ALOHA transfer_cube); `SMOKE=1` checks the pipeline in minutes.

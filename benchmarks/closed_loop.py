@@ -3,7 +3,7 @@
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked]
-        [--schedule constant|cosine]
+        [--schedule constant|cosine] [--perturbations base,cube]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -11,10 +11,12 @@
    to N+M steps as the control for the extra training, Stage 2 from the N-step checkpoint for M
    steps; LeRobot's ACT and Diffusion Policy without ImageNet weights);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
-   uses, and replays the DECOWAM checkpoints on the held-out split;
+   uses, then again on the same seeds under each of `--perturbations` (`PERTURBATIONS`: the base
+   pushed, the cube taken), as the privileged expert is, and replays the DECOWAM checkpoints on
+   the held-out split;
 4. writes `stage_progress.*` (cumulative stage progress per model), `measures.*` (the paper's
-   Table VII from the env's episode records: success, mean completion time, BD-SR, WBCM-SR) and
-   `train_seconds.json` into `--work`, and the task's section of BENCHMARKS.md.
+   Table VII from the env's episode records: success, mean completion time, BD-SR, WBCM-SR,
+   BDP-SR, AR-SR) and `train_seconds.json` into `--work`, and the task's section of BENCHMARKS.md.
 
 A step whose output already exists is skipped, so an interrupted run continues where it stopped,
 and `--models decowam` runs one family alone (about two hours); `--models` also takes model names
@@ -216,8 +218,24 @@ def train(work: Path, data: Path, name: str) -> float:
     return elapsed
 
 
-def evaluate(work: Path, name: str, episodes: int, task: str) -> Path:
-    out = work / f"{name}_eval"
+# The perturbations of Table VII(b), each one more evaluation per model on the same seeds with the
+# env's default sizes (`perturbation.PerturbationOptions`): `base` (BDP-SR) pushes the base 10 cm and
+# 0.15 rad 0.5 s after the approach, `cube` (AR-SR) takes the cube from the gripper 0.5 s into the
+# transport and puts it back 10 cm from its start.
+PERTURBATIONS = ("base", "cube")
+
+
+def eval_folder(work: Path, name: str, perturbation: str = "none") -> Path:
+    """Where `name`'s evaluation under `perturbation` (`none` or one of `PERTURBATIONS`) goes."""
+    return work / (f"{name}_eval" if perturbation == "none" else f"{name}_eval_{perturbation}")
+
+
+def perturbed(perturbation: str) -> list[str]:
+    return [] if perturbation == "none" else [f"--env.perturbation.kind={perturbation}"]
+
+
+def evaluate(work: Path, name: str, episodes: int, task: str, perturbation: str = "none") -> Path:
+    out = eval_folder(work, name, perturbation)
     info = out / "eval_info.json"
     if info.is_file():
         return info
@@ -225,22 +243,23 @@ def evaluate(work: Path, name: str, episodes: int, task: str) -> Path:
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
          "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}",
-         f"--env.episode_records={out / 'episodes'}", *overrides],
-        work / f"{name}_eval.log")  # fmt: skip
+         f"--env.episode_records={out / 'episodes'}", *perturbed(perturbation), *overrides],
+        work / f"{out.name}.log")  # fmt: skip
     return info
 
 
 EXPERT = "privileged expert"
 
 
-def evaluate_expert(work: Path, episodes: int, task: str) -> Path:
+def evaluate_expert(work: Path, episodes: int, task: str, perturbation: str = "none") -> Path:
     """The replanning expert on the same seeds (`expert_eval`): the ceiling row."""
-    out = work / "expert_eval"
+    out = eval_folder(work, "expert", perturbation)
     info = out / "eval_info.json"
     if not info.is_file():
         command = [sys.executable, "-m", "lerobot_decowam.sim.legged.expert_eval", f"--output={out}",
-                   f"--episodes={episodes}", f"--seed={EVAL_SEED}", f"--env.task={task}"]  # fmt: skip
-        run(command, work / "expert_eval.log")
+                   f"--episodes={episodes}", f"--seed={EVAL_SEED}", f"--env.task={task}",
+                   *perturbed(perturbation)]  # fmt: skip
+        run(command, work / f"{out.name}.log")
     return info
 
 
@@ -440,6 +459,12 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     FIGURES.mkdir(exist_ok=True)
     table = results_table(work, names, curves, prefix)
     lines = ["", *table, ""]
+    measures = work / "measures.json"
+    if measures.is_file():  # Table VII(b) from the env's episode records, with the perturbed evaluations
+        from lerobot_decowam.sim.legged.robustness import table_b_lines
+
+        tables = json.loads(measures.read_text())
+        lines += [*table_b_lines(tables["table_vii_b"], tables["episodes"]), ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
     lines += [f"![stage progress](figures/{prefix}_stage_progress.png)", ""]
     for name in names:
@@ -450,6 +475,13 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     lines.append("")
     replace_section(REPO / "BENCHMARKS.md", *markers(section), lines)
     return table
+
+
+def perturbation_list(text: str) -> list[str]:
+    kinds = [kind for kind in text.split(",") if kind]
+    if unknown := sorted(set(kinds) - set(PERTURBATIONS)):
+        raise argparse.ArgumentTypeError(f"unknown perturbations {unknown}; expected some of {PERTURBATIONS}")
+    return kinds
 
 
 def main() -> None:
@@ -469,6 +501,10 @@ def main() -> None:
     parser.add_argument(
         "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY, PUSHED and DOCK_ERROR"
     )
+    parser.add_argument(
+        "--perturbations", type=perturbation_list, default=list(PERTURBATIONS),
+        help=f"comma-separated perturbed evaluations per model for Table VII(b), of {PERTURBATIONS}; '' for none",
+    )  # fmt: skip
     args = parser.parse_args()
     MODELS.update(decowam_models(args.schedule))
     label = args.demonstrations if args.schedule == "constant" else f"{args.demonstrations}_{args.schedule}"
@@ -481,9 +517,11 @@ def main() -> None:
     args.work.mkdir(parents=True, exist_ok=True)
     data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations])
     seconds = {name: train(args.work, data, name) for name in names}
-    for name in names:
-        evaluate(args.work, name, args.episodes, args.task)
-    expert = evaluate_expert(args.work, args.episodes, args.task)
+    kinds = ["none", *args.perturbations]
+    for kind in kinds:
+        for name in names:
+            evaluate(args.work, name, args.episodes, args.task, kind)
+        evaluate_expert(args.work, args.episodes, args.task, kind)
     # The tables cover every model this work folder has finished, so one family can be rerun alone.
     done = [name for name in MODELS if (args.work / f"{name}_eval" / "eval_info.json").is_file()]
     saved = args.work / "learning_curves.json"
@@ -495,8 +533,12 @@ def main() -> None:
     for name in done:
         plot_curves(args.work, name, curves[name])
     progress = [sys.executable, "-m", "lerobot_decowam.sim.legged.progress", "--output", str(args.work)]
-    evals = [f"--eval={name}={args.work / f'{name}_eval' / 'eval_info.json'}" for name in done]
-    evals.append(f"--eval={EXPERT}={expert}")
+    evals = [
+        f"--eval={label}={info}"
+        for name, label in [*((name, name) for name in done), ("expert", EXPERT)]
+        for kind in ("none", *PERTURBATIONS)
+        if (info := eval_folder(args.work, name, kind) / "eval_info.json").is_file()
+    ]
     run([*progress, *evals], args.work / "progress.log")
     timing = args.work / "train_seconds.json"
     timing.write_text(json.dumps({**(json.loads(timing.read_text()) if timing.is_file() else {}), **seconds}, indent=1))

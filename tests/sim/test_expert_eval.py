@@ -49,7 +49,9 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     assert tables["docking"]["expert"]["docked"] == 1
     assert tables["docking"]["expert"]["ahead_m"] == pytest.approx(ahead)
     assert tables["docking"]["expert"]["ahead_sd_m"] == 0.0
-    assert "Docking pose" in (out / "measures.md").read_text()
+    text = (out / "measures.md").read_text()
+    assert "Docking pose" in text
+    assert "| expert | 100.0 | 100.0 | 100.0 | 100.0 | 1 / 1 / 1 |" in text  # each rate with the episodes it counts
     capsys.readouterr()
 
 

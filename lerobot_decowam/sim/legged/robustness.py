@@ -108,34 +108,50 @@ def _cell(value: float | None, digits: int = 1) -> str:
     return "" if value is None else f"{value:.{digits}f}"
 
 
-def markdown_tables(
-    table_a: dict[str, dict], table_b: dict[str, dict], episodes: dict[str, dict[str, int]], docking: dict[str, dict]
-) -> str:
-    lines = [
-        "Table VII(a)",
-        "",
-        "| model | episodes | success (%) | mean completion time (s) |",
-        "|---|---:|---:|---:|",
-    ]
+def table_a_lines(table_a: dict[str, dict], episodes: dict[str, dict[str, int]]) -> list[str]:
+    """Table VII(a) as markdown rows: success and mean completion time of each model."""
+    lines = ["| model | episodes | success (%) | mean completion time (s) |", "|---|---:|---:|---:|"]
     for name, row in table_a.items():
         lines.append(
             f"| {name} | {episodes[name].get('none', 0)} | {_cell(row['success'])} | "
             f"{_cell(row['completion_time_s'], 2)} |"
         )
-    lines += ["", "Table VII(b)", "", "| model | " + " | ".join(f"{r} (%)" for r in RATES) + " |"]
-    lines.append("|---|" + "---:|" * len(RATES))
+    return lines
+
+
+def table_b_lines(table_b: dict[str, dict], episodes: dict[str, dict[str, int]]) -> list[str]:
+    """Table VII(b) as markdown rows, with the episodes each rate counts (nominal, pushed, cube taken)."""
+    lines = ["| model | " + " | ".join(f"{r} (%)" for r in RATES) + " | episodes (none / base / cube) |"]
+    lines.append("|---|" + "---:|" * len(RATES) + "---:|")
     for name, row in table_b.items():
-        lines.append(f"| {name} | " + " | ".join(_cell(row[r]) for r in RATES) + " |")
+        counts = " / ".join(str(episodes[name].get(kind, 0)) for kind in ("none", *MEASURE_OF_KIND))
+        lines.append(f"| {name} | " + " | ".join(_cell(row[r]) for r in RATES) + f" | {counts} |")
+    return lines
+
+
+def docking_lines(docking: dict[str, dict]) -> list[str]:
+    """Where each model's base docked, as markdown rows; none where no model docked."""
     docked = {name: row for name, row in docking.items() if row["docked"]}
+    if not docked:
+        return []
+    lines = ["| model | docked episodes | ahead (m) | ahead, sd (m) | abs side (m) | abs heading (rad) |"]
+    lines.append("|---|---:|---:|---:|---:|---:|")
+    for name, row in docked.items():
+        lines.append(
+            f"| {name} | {row['docked']} | {row['ahead_m']:.3f} | {row['ahead_sd_m']:.3f} | "
+            f"{row['side_m']:.3f} | {row['heading_rad']:.3f} |"
+        )
+    return lines
+
+
+def markdown_tables(
+    table_a: dict[str, dict], table_b: dict[str, dict], episodes: dict[str, dict[str, int]], docking: dict[str, dict]
+) -> str:
+    lines = ["Table VII(a)", "", *table_a_lines(table_a, episodes), "", "Table VII(b)", ""]
+    lines += table_b_lines(table_b, episodes)
+    docked = docking_lines(docking)
     if docked:
-        lines += ["", "Docking pose (the cube seen from the docked base)", ""]
-        lines += ["| model | docked episodes | ahead (m) | ahead, sd (m) | abs side (m) | abs heading (rad) |"]
-        lines.append("|---|---:|---:|---:|---:|---:|")
-        for name, row in docked.items():
-            lines.append(
-                f"| {name} | {row['docked']} | {row['ahead_m']:.3f} | {row['ahead_sd_m']:.3f} | "
-                f"{row['side_m']:.3f} | {row['heading_rad']:.3f} |"
-            )
+        lines += ["", "Docking pose (the cube seen from the docked base)", "", *docked]
     return "\n".join(lines) + "\n"
 
 
