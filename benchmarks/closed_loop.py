@@ -3,13 +3,15 @@
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked]
-        [--schedule constant|cosine] [--perturbations base,cube]
+        [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
 2. trains every model with `lerobot-train` (`MODELS`: DECOWAM Stage 1 for N steps, Stage 1 resumed
    to N+M steps as the control for the extra training, Stage 2 from the N-step checkpoint for M
-   steps; LeRobot's ACT and Diffusion Policy without ImageNet weights);
+   steps; LeRobot's ACT and Diffusion Policy without ImageNet weights), DECOWAM from the
+   dataset's VAE latents, encoded once (`latent_cache`; `--no-latent-cache` decodes and encodes
+   every sample's clip instead, as the runs before it did);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, then again on the same seeds under each of `--perturbations` (`PERTURBATIONS`: the base
    pushed, the cube taken), as the privileged expert is, and replays the DECOWAM checkpoints on
@@ -176,6 +178,36 @@ def record(work: Path, variant: str, demos: int, options: list[str]) -> Path:
     return data
 
 
+# The VAE is frozen in every DECOWAM run, so the latents of each clip are the same in every epoch and
+# every run: `decowam-cache-latents` encodes them once per dataset and the DECOWAM runs train from them
+# (`--policy.latent_cache`), the same loss at several times the steps per second (BENCHMARKS.md). Its
+# build time counts once in the budget of each DECOWAM model trained from it.
+CACHE_FIELDS = ["--set", "preset=tiny", "--set", "image_size=[64,128]"]  # those of DECOWAM that decide the latents
+
+
+def latent_cache(work: Path, data: Path) -> Path:
+    """The latent cache of `data` for the DECOWAM recipe, built once per work folder (`latent_cache.json`)."""
+    saved = work / "latent_cache.json"
+    if saved.is_file() and Path(json.loads(saved.read_text())["path"]).is_file():
+        return Path(json.loads(saved.read_text())["path"])
+    log = work / "latent_cache.log"
+    started = time.perf_counter()
+    run([sys.executable, "-m", "lerobot_decowam.cli.cache_latents", "--dataset-root", str(data),
+         "--repo-id", REPO_ID, *CACHE_FIELDS], log)  # fmt: skip
+    path = Path(log.read_text().strip().rsplit("--policy.latent_cache=", 1)[-1])
+    saved.write_text(json.dumps({"path": str(path), "seconds": round(time.perf_counter() - started)}))
+    return path
+
+
+def cache_seconds(work: Path, name: str) -> float:
+    """The latent cache's build time if `name` trained from it, else 0."""
+    config = checkpoint(work, name) / "train_config.json"
+    saved = work / "latent_cache.json"
+    if not (config.is_file() and saved.is_file()) or not json.loads(config.read_text())["policy"].get("latent_cache"):
+        return 0.0
+    return float(json.loads(saved.read_text())["seconds"])
+
+
 def trained(name: str) -> str:
     """The model whose training run `name` is: itself, or the one a sampling variant evaluates."""
     return MODELS[name].get("evaluates", name)
@@ -185,10 +217,11 @@ def checkpoint(work: Path, name: str) -> Path:
     return work / trained(name) / "checkpoints" / "last" / "pretrained_model"
 
 
-def train(work: Path, data: Path, name: str) -> float:
-    """Train model `name` (skipped if its checkpoint exists); returns the training wall time in seconds."""
+def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float:
+    """Train model `name` (skipped if its checkpoint exists), a DECOWAM run from `cache` where given;
+    returns the training wall time in seconds."""
     if trained(name) != name:
-        return train(work, data, trained(name))
+        return train(work, data, trained(name), cache)
     spec, out = MODELS[name], work / name
     timing = work / f"{name}.train_seconds"
     if checkpoint(work, name).is_dir() and timing.is_file():
@@ -212,6 +245,8 @@ def train(work: Path, data: Path, name: str) -> float:
         elapsed += time.perf_counter() - started
     else:
         extra = [f"--policy.backbone_path={checkpoint(work, spec['backbone'])}"] if "backbone" in spec else []
+        if cache is not None and spec["family"] == "decowam":
+            extra.append(f"--policy.latent_cache={cache}")
         run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], work / f"{name}.log")
         elapsed = time.perf_counter() - started
     timing.write_text(f"{elapsed:.0f}")
@@ -308,7 +343,7 @@ def step_seconds(work: Path, name: str) -> float:
     intervals = logged_intervals(work, name)
     median = statistics.median(f["updt_s"] + f["data_s"] for _, f in intervals)
     before = MODELS[name].get("resume_from") or MODELS[name].get("backbone")
-    return LOG_FREQ * len(intervals) * median + (step_seconds(work, before) if before else 0.0)
+    return LOG_FREQ * len(intervals) * median + (step_seconds(work, before) if before else cache_seconds(work, name))
 
 
 EXECUTED = 8  # the actions every model executes of a chunk before it replans (`n_action_steps`)
@@ -505,6 +540,10 @@ def main() -> None:
         "--perturbations", type=perturbation_list, default=list(PERTURBATIONS),
         help=f"comma-separated perturbed evaluations per model for Table VII(b), of {PERTURBATIONS}; '' for none",
     )  # fmt: skip
+    parser.add_argument(
+        "--latent-cache", action=argparse.BooleanOptionalAction, default=True,
+        help="train DECOWAM from the dataset's VAE latents, encoded once (see CACHE_FIELDS)",
+    )  # fmt: skip
     args = parser.parse_args()
     MODELS.update(decowam_models(args.schedule))
     label = args.demonstrations if args.schedule == "constant" else f"{args.demonstrations}_{args.schedule}"
@@ -516,7 +555,9 @@ def main() -> None:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
     data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations])
-    seconds = {name: train(args.work, data, name) for name in names}
+    decowam = any(MODELS[trained(name)]["family"] == "decowam" for name in names)
+    cache = latent_cache(args.work, data) if args.latent_cache and decowam else None
+    seconds = {name: train(args.work, data, name, cache) for name in names}
     kinds = ["none", *args.perturbations]
     for kind in kinds:
         for name in names:
