@@ -217,6 +217,11 @@ def checkpoint(work: Path, name: str) -> Path:
     return work / trained(name) / "checkpoints" / "last" / "pretrained_model"
 
 
+def is_trained(work: Path, name: str) -> bool:
+    """Whether the training run of `name` finished: its checkpoint and its wall time are saved."""
+    return checkpoint(work, name).is_dir() and (work / f"{trained(name)}.train_seconds").is_file()
+
+
 def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float:
     """Train model `name` (skipped if its checkpoint exists), a DECOWAM run from `cache` where given;
     returns the training wall time in seconds."""
@@ -224,7 +229,7 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         return train(work, data, trained(name), cache)
     spec, out = MODELS[name], work / name
     timing = work / f"{name}.train_seconds"
-    if checkpoint(work, name).is_dir() and timing.is_file():
+    if is_trained(work, name):
         return float(timing.read_text())
     splits = json.loads((data / "meta" / "armdog" / "splits.json").read_text())["splits"]
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
@@ -555,7 +560,7 @@ def main() -> None:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
     data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations])
-    decowam = any(MODELS[trained(name)]["family"] == "decowam" for name in names)
+    decowam = any(MODELS[trained(name)]["family"] == "decowam" and not is_trained(args.work, name) for name in names)
     cache = latent_cache(args.work, data) if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}
     kinds = ["none", *args.perturbations]
