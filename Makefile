@@ -49,16 +49,18 @@ demo: install
 # off its docking pose and grasping from there, `DEMONSTRATIONS=pushed_docked` the base pushed once,
 # before or just after it docked; `SCHEDULE=cosine` decays DECOWAM's learning rate. Every model is also
 # evaluated with the base pushed and with the cube taken (Table VII(b)); `PERTURBATIONS=` skips those.
+# `BENCH_ARGS` passes more options (`--stage1-steps 15000`, `--set 'image_size=[96,256]'`, `--data DIR`).
 MODEL ?= decowam,act,diffusion
 TASK ?= PickPlaceShort-v0
 DEMOS ?= 80
 DEMONSTRATIONS ?= clean
 SCHEDULE ?= constant
 PERTURBATIONS ?= base,cube
+BENCH_ARGS ?=
 bench: install
 	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/closed_loop.py --task $(TASK) --demos $(DEMOS) --models $(MODEL) \
 		--demonstrations $(DEMONSTRATIONS) --schedule $(SCHEDULE) \
-		--perturbations '$(PERTURBATIONS)'
+		--perturbations '$(PERTURBATIONS)' $(BENCH_ARGS)
 
 # DECOWAM, ACT and Diffusion Policy on LeRobot's simulators from the same expert demonstrations:
 # `make bench-sims SIM=pusht` or `SIM=aloha` (ALOHA transfer_cube); `SMOKE=1` checks the pipeline in minutes.

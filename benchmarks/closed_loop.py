@@ -4,6 +4,7 @@
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
+        [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--data DIR]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -34,7 +35,11 @@ just after docking, where the expert's arm makes up for the push.
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.action_noise_scale=0`, `decowam_stage1_noise0`) or replanning every 4 actions
 (`--policy.n_action_steps=4`, `decowam_stage1_replan4`), without training. Each set of
-demonstrations and schedule has its own BENCHMARKS.md section.
+demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
+recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
+field, e.g. `--set 'image_size=[96,256]'`; its own latent cache). `--data` trains on the
+dataset another work folder recorded, so a change of the recipe compares on the same
+demonstrations without recording them again.
 """
 
 from __future__ import annotations
@@ -57,11 +62,16 @@ VAL_SEEDS = (200, 4)
 EVAL_SEED = 1000
 
 # The CPU recipe (see BENCHMARKS.md): each camera at 64x64, replanning every 8 actions (0.53 s).
-DECOWAM = [
-    "--policy.type=decowam", "--policy.preset=tiny", "--policy.image_size=[64,128]",
-    "--policy.n_action_steps=8", "--policy.optimizer_lr=3e-4", "--batch_size=8",
-]  # fmt: skip
+# `--set FIELD=VALUE` changes a field for every DECOWAM run and its latent cache.
+RECIPE = {"preset": "tiny", "image_size": "[64,128]", "n_action_steps": "8", "optimizer_lr": "3e-4"}
 STAGE1_STEPS, STAGE2_STEPS = 3000, 1000
+
+
+def decowam_args(fields: dict[str, str]) -> list[str]:
+    """`lerobot-train` arguments of a DECOWAM run with policy `fields`."""
+    return ["--policy.type=decowam", *(f"--policy.{key}={value}" for key, value in fields.items()), "--batch_size=8"]
+
+
 # Demonstrations that show recovery: a lost grasp (the cube taken from the gripper 0.3 s after it
 # was lifted and put back 5 cm away) followed by the expert's new attempt, and arm noise of 0.01
 # rad, which the expert still completes at its first attempt (8 of 8) where base noise of
@@ -102,7 +112,9 @@ DEMONSTRATIONS = {
 SAMPLING_VARIANTS = {"noise0": {"action_noise_scale": 0.0}, "replan4": {"n_action_steps": 4}}
 
 
-def decowam_models(schedule: str) -> dict[str, dict]:
+def decowam_models(
+    schedule: str, fields: dict[str, str] = RECIPE, stage1_steps: int = STAGE1_STEPS, stage2_steps: int = STAGE2_STEPS
+) -> dict[str, dict]:
     """DECOWAM's three runs: Stage 1 for N steps, its control for N+M, Stage 2 from the N-step checkpoint.
 
     `constant` keeps FastWAM's constant learning rate, so the control resumes the N-step run itself
@@ -114,10 +126,11 @@ def decowam_models(schedule: str) -> dict[str, dict]:
     def decay(steps: int) -> list[str]:
         return [f"--policy.scheduler_decay_steps={steps}"] if schedule == "cosine" else []
 
-    stage1 = [*DECOWAM, f"--steps={STAGE1_STEPS}", *decay(STAGE1_STEPS)]
-    control_steps = STAGE1_STEPS + STAGE2_STEPS
+    decowam = decowam_args(fields)
+    stage1 = [*decowam, f"--steps={stage1_steps}", *decay(stage1_steps)]
+    control_steps = stage1_steps + stage2_steps
     if schedule == "cosine":
-        control = {"family": "decowam", "args": [*DECOWAM, f"--steps={control_steps}", *decay(control_steps)]}
+        control = {"family": "decowam", "args": [*decowam, f"--steps={control_steps}", *decay(control_steps)]}
     else:
         control = {"family": "decowam", "resume_from": "decowam_stage1", "steps": control_steps}
     return {
@@ -125,7 +138,7 @@ def decowam_models(schedule: str) -> dict[str, dict]:
         "decowam_stage1_control": control,
         "decowam_stage2": {
             "family": "decowam",
-            "args": [*DECOWAM, "--policy.stage=2", f"--steps={STAGE2_STEPS}", *decay(STAGE2_STEPS)],
+            "args": [*decowam, "--policy.stage=2", f"--steps={stage2_steps}", *decay(stage2_steps)],
             "backbone": "decowam_stage1",
         },
         # Sampling variants: a trained model's checkpoint evaluated and replayed with other inference
@@ -161,7 +174,13 @@ MODELS = {
 }  # fmt: skip
 
 
-def record(work: Path, variant: str, demos: int, options: list[str]) -> Path:
+def record(work: Path, variant: str, demos: int, options: list[str], data: Path | None = None) -> Path:
+    """The converted demonstrations in `work/data`, recorded unless there; `data`, a dataset this
+    benchmark recorded for another work folder, is used instead where given."""
+    if data is not None:
+        if not (data / "meta" / "armdog" / "splits.json").is_file():
+            raise SystemExit(f"--data {data} is not a dataset recorded by this benchmark (no meta/armdog/splits.json).")
+        return data
     data = work / "data"
     if (data / "meta" / "info.json").is_file():
         return data
@@ -182,20 +201,26 @@ def record(work: Path, variant: str, demos: int, options: list[str]) -> Path:
 # every run: `decowam-cache-latents` encodes them once per dataset and the DECOWAM runs train from them
 # (`--policy.latent_cache`), the same loss at several times the steps per second (BENCHMARKS.md). Its
 # build time counts once in the budget of each DECOWAM model trained from it.
-CACHE_FIELDS = ["--set", "preset=tiny", "--set", "image_size=[64,128]"]  # those of DECOWAM that decide the latents
 
 
-def latent_cache(work: Path, data: Path) -> Path:
-    """The latent cache of `data` for the DECOWAM recipe, built once per work folder (`latent_cache.json`)."""
+def latent_cache(work: Path, data: Path, fields: dict[str, str]) -> Path:
+    from lerobot_decowam.backbone.latent_cache import build_seconds
+
+    """The latent cache of `data` for DECOWAM runs with policy `fields`, built once per work folder
+    (`latent_cache.json`); a cache of the same latents already in `data` is reused, with the build
+    time it took then."""
     saved = work / "latent_cache.json"
     if saved.is_file() and Path(json.loads(saved.read_text())["path"]).is_file():
         return Path(json.loads(saved.read_text())["path"])
     log = work / "latent_cache.log"
     started = time.perf_counter()
+    sets = [option for key, value in fields.items() for option in ("--set", f"{key}={value}")]
     run([sys.executable, "-m", "lerobot_decowam.cli.cache_latents", "--dataset-root", str(data),
-         "--repo-id", REPO_ID, *CACHE_FIELDS], log)  # fmt: skip
+         "--repo-id", REPO_ID, *sets], log)  # fmt: skip
     path = Path(log.read_text().strip().rsplit("--policy.latent_cache=", 1)[-1])
-    saved.write_text(json.dumps({"path": str(path), "seconds": round(time.perf_counter() - started)}))
+    seconds = build_seconds(path)  # that of the build, where the cache existed already
+    seconds = round(time.perf_counter() - started) if seconds is None else seconds
+    saved.write_text(json.dumps({"path": str(path), "seconds": seconds}))
     return path
 
 
@@ -215,6 +240,13 @@ def trained(name: str) -> str:
 
 def checkpoint(work: Path, name: str) -> Path:
     return work / trained(name) / "checkpoints" / "last" / "pretrained_model"
+
+
+def start_step(work: Path, name: str) -> int:
+    """The training steps `name` starts from: those of the run it resumes or of its backbone, else 0."""
+    spec = MODELS[trained(name)]
+    start = spec.get("resume_from") or spec.get("backbone")
+    return 0 if start is None else int(json.loads((checkpoint(work, start) / "train_config.json").read_text())["steps"])
 
 
 def is_trained(work: Path, name: str) -> bool:
@@ -316,8 +348,7 @@ def logged_intervals(work: Path, name: str) -> list[tuple[int, dict[str, float]]
     after the Stage-1 steps a resumed or Stage-2 model starts from.
     """
     name = trained(name)
-    spec = MODELS[name]
-    step = STAGE1_STEPS if "resume_from" in spec or "backbone" in spec else 0
+    step = start_step(work, name)
     intervals = []
     for line in (work / f"{name}.log").read_text().replace("\r", "\n").splitlines():
         fields = dict(LOG_FIELD.findall(line))
@@ -383,7 +414,7 @@ def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
     episodes, _ = split_episodes(data, "val")
     # The same samples for every model: those whose 48-action chunk is mostly recorded.
     indices = replay_samples(dataset, episodes, REPLAY_SAMPLES, horizon=48)
-    offset = STAGE1_STEPS if "backbone" in MODELS[trained(name)] else 0
+    offset = start_step(work, name) if "backbone" in MODELS[trained(name)] else 0
     curve: dict[str, list] = {key: [] for key in ("steps", "a_mse", "a_mse_mean_action", "a_mse_executed",
                                                   "a_mse_executed_mean_action")}  # fmt: skip
     for folder in saved:
@@ -412,7 +443,7 @@ def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
         # Its first points are where it starts: the backbone (Stage 2's paths start as the identity)
         # or the resumed run; a resumed run's log holds only its own steps.
         before = curves[start]
-        cut = sum(1 for step in before["steps"] if step <= STAGE1_STEPS) if "backbone" in spec else 0
+        cut = sum(1 for step in before["steps"] if step <= start_step(work, name)) if "backbone" in spec else 0
         curve = {key: before[key][:cut] + values for key, values in curve.items()}
         if "resume_from" in spec:
             losses = {key: before["losses"].get(key, []) + pairs for key, pairs in losses.items()}
@@ -517,6 +548,23 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     return table
 
 
+def recipe_field(text: str) -> tuple[str, str]:
+    name, sep, value = text.partition("=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"--set {text!r} must be FIELD=VALUE, e.g. 'image_size=[96,256]'")
+    return name, value.replace(" ", "")
+
+
+def recipe_label(demonstrations: str, schedule: str, fields: dict[str, str], stage1: int, stage2: int) -> str:
+    """The name of a run's work folder and section: its demonstrations, then what it changes of the
+    recipe (`pushed_cosine`, `pushed_s1-15000`, `pushed_image_size-96x256`)."""
+    parts = [demonstrations] + ([schedule] if schedule != "constant" else [])
+    parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
+    parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []
+    parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x')}" for key, value in fields.items()]
+    return "_".join(parts)
+
+
 def perturbation_list(text: str) -> list[str]:
     kinds = [kind for kind in text.split(",") if kind]
     if unknown := sorted(set(kinds) - set(PERTURBATIONS)):
@@ -547,11 +595,21 @@ def main() -> None:
     )  # fmt: skip
     parser.add_argument(
         "--latent-cache", action=argparse.BooleanOptionalAction, default=True,
-        help="train DECOWAM from the dataset's VAE latents, encoded once (see CACHE_FIELDS)",
+        help="train DECOWAM from the dataset's VAE latents, encoded once (see latent_cache)",
     )  # fmt: skip
+    parser.add_argument(
+        "--set", dest="fields", action="append", default=[], type=recipe_field, metavar="FIELD=VALUE",
+        help=f"a DECOWAM policy field for every DECOWAM run and its latent cache, of the recipe's {RECIPE}",
+    )  # fmt: skip
+    parser.add_argument("--stage1-steps", type=int, default=STAGE1_STEPS, help="N: Stage 1's steps")
+    parser.add_argument("--stage2-steps", type=int, default=STAGE2_STEPS, help="M: Stage 2's and the control's")
+    parser.add_argument(
+        "--data", type=Path, default=None, help="the dataset of another work folder (its data/) instead of recording"
+    )
     args = parser.parse_args()
-    MODELS.update(decowam_models(args.schedule))
-    label = args.demonstrations if args.schedule == "constant" else f"{args.demonstrations}_{args.schedule}"
+    fields = {**RECIPE, **dict(args.fields)}
+    MODELS.update(decowam_models(args.schedule, fields, args.stage1_steps, args.stage2_steps))
+    label = recipe_label(args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps)
     section, _ = run_label(args.task, label)
     args.work = args.work or REPO / "outputs" / "bench" / section.replace(":", "_")
     wanted = set(args.models.split(","))
@@ -559,9 +617,9 @@ def main() -> None:
     if not names:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
-    data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations])
+    data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations], args.data)
     decowam = any(MODELS[trained(name)]["family"] == "decowam" and not is_trained(args.work, name) for name in names)
-    cache = latent_cache(args.work, data) if args.latent_cache and decowam else None
+    cache = latent_cache(args.work, data, fields) if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}
     kinds = ["none", *args.perturbations]
     for kind in kinds:

@@ -9,15 +9,17 @@ cached latents replace the future frames) and looks its latents up by the sample
 
 The cache is tied to what produced it: the VAE (kind, id and pinned hash), the image size,
 the cameras, the frame offsets and the dataset's metadata files. A cache that differs in any
-of them is refused with one sentence; it is a training-time input only and is not saved with
-checkpoints. Its size is `frames x 48 x latent frames x h x w` floats: about 18 KB a frame at
-`tiny` with 64x128 images, far too much at the paper's 320x384 (a GPU encodes those fast).
+of them is refused with one sentence; one that matches is reused rather than encoded again.
+It is a training-time input only and is not saved with checkpoints. Its size is
+`frames x 48 x latent frames x h x w` floats: about 18 KB a frame at `tiny` with 64x128
+images, far too much at the paper's 320x384 (a GPU encodes those fast).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import time
 from pathlib import Path
 
 import torch
@@ -58,15 +60,36 @@ def _key_digest(key: dict) -> str:
     return hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:16]
 
 
+def stored_key(path: str | Path) -> dict:
+    """The key a cache file was built for (`cache_key`), `{}` for a file without one."""
+    with safe_open(str(path), framework="pt") as handle:
+        return json.loads((handle.metadata() or {}).get("key", "{}"))
+
+
+def build_seconds(path: str | Path) -> float | None:
+    """How long encoding the cache at `path` took, where it says (caches built before this was kept do not)."""
+    with safe_open(str(path), framework="pt") as handle:
+        seconds = (handle.metadata() or {}).get("seconds")
+    return None if seconds is None else float(seconds)
+
+
 @torch.no_grad()
-def build_latent_cache(policy, dataset_root: str | Path, repo_id: str, batch_size: int = 8) -> Path:
+def build_latent_cache(
+    policy, dataset_root: str | Path, repo_id: str, batch_size: int = 8, rebuild: bool = False
+) -> Path:
     """Encode every index of the dataset at `dataset_root` with `policy`'s VAE; returns the cache file.
 
-    `policy` is a DECOWAM policy built for this dataset without a latent cache.
+    `policy` is a DECOWAM policy built for this dataset without a latent cache. A cache of the
+    same key already there is returned as it is, unless `rebuild`.
     """
     config = policy.config
     if config.latent_cache:
         raise ValueError("Build the latent cache with a policy config that does not already use one.")
+    key = cache_key(config, dataset_root)
+    path = Path(dataset_root) / CACHE_DIR / f"latents-{_key_digest(key)}.safetensors"
+    if path.is_file() and not rebuild and stored_key(path) == json.loads(json.dumps(key)):
+        return path
+    started = time.perf_counter()
     meta = LeRobotDatasetMetadata(repo_id, root=dataset_root)
     dataset = LeRobotDataset(
         repo_id, root=dataset_root, delta_timestamps=resolve_delta_timestamps(config, meta), video_backend="pyav"
@@ -77,11 +100,10 @@ def build_latent_cache(policy, dataset_root: str | Path, repo_id: str, batch_siz
         video = camera_video(batch, config).to(device=policy.model.device, dtype=policy.model.torch_dtype)
         latents.append(policy.model._encode_video_latents(video).float().cpu())
         padding.append(future_frame_padding(batch, config))
-    key = cache_key(config, dataset_root)
-    path = Path(dataset_root) / CACHE_DIR / f"latents-{_key_digest(key)}.safetensors"
     path.parent.mkdir(parents=True, exist_ok=True)
     tensors = {"latents": torch.cat(latents).contiguous(), "image_is_pad": torch.cat(padding).contiguous()}
-    save_file(tensors, str(path), metadata={"key": json.dumps(key, sort_keys=True)})
+    seconds = f"{time.perf_counter() - started:.0f}"
+    save_file(tensors, str(path), metadata={"key": json.dumps(key, sort_keys=True), "seconds": seconds})
     return path
 
 
@@ -94,8 +116,8 @@ class LatentCache:
             raise FileNotFoundError(
                 f"Latent cache {path} does not exist; build it with `decowam-cache-latents` for this dataset."
             )
+        stored = stored_key(path)
         with safe_open(str(path), framework="pt") as handle:
-            stored = json.loads((handle.metadata() or {}).get("key", "{}"))
             self.latents = handle.get_tensor("latents")
             self.image_is_pad = handle.get_tensor("image_is_pad")
         for name, value in cache_key(config, path.parents[2]).items():

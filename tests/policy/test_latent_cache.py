@@ -11,7 +11,7 @@ from lerobot.datasets.factory import resolve_delta_timestamps
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 
-from lerobot_decowam.backbone.latent_cache import LatentCache, build_latent_cache
+from lerobot_decowam.backbone.latent_cache import LatentCache, build_latent_cache, build_seconds
 from lerobot_decowam.evaluation.replay import collate_items
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
@@ -84,3 +84,13 @@ def test_a_cache_for_other_images_or_another_dataset_is_one_sentence(cache, tmp_
         info.write_text(original)
     with pytest.raises(FileNotFoundError, match="build it with `decowam-cache-latents`"):
         LatentCache(tmp_path / "none.safetensors", config)
+
+
+def test_a_matching_cache_is_reused_and_keeps_its_build_time(cache):
+    root, _, policy, path = cache
+    stamp = path.stat().st_mtime_ns
+    assert build_seconds(path) is not None and build_seconds(path) >= 0
+    assert build_latent_cache(policy, root, REPO_ID) == path
+    assert path.stat().st_mtime_ns == stamp  # not encoded again
+    assert build_latent_cache(policy, root, REPO_ID, batch_size=16, rebuild=True) == path
+    assert path.stat().st_mtime_ns != stamp
