@@ -4,7 +4,7 @@
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
-        [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--data DIR]
+        [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -37,7 +37,8 @@ evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.n_action_steps=4`, `decowam_stage1_replan4`), without training. Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
 recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
-field, e.g. `--set 'image_size=[96,256]'`; its own latent cache). `--data` trains on the
+field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
+`tiny` VAE fitted to the training frames, `decowam-fit-vae`). `--data` trains on the
 dataset another work folder recorded, so a change of the recipe compares on the same
 demonstrations without recording them again.
 """
@@ -224,13 +225,31 @@ def latent_cache(work: Path, data: Path, fields: dict[str, str]) -> Path:
     return path
 
 
+def fitted_vae(work: Path, data: Path, steps: int, image_size: str) -> Path:
+    """The `tiny` VAE fitted for `steps` steps to the training split's frames at `image_size`
+    (`decowam-fit-vae`), once per work folder; its fit time counts like the cache's."""
+    out = work / "tiny_vae"
+    if not (out / "fit_vae.json").is_file():
+        height, width = json.loads(image_size)
+        run([sys.executable, "-m", "lerobot_decowam.cli.fit_vae", "--dataset-root", str(data), "--repo-id", REPO_ID,
+             "--output", str(out), "--image-size", f"{height}x{width}", "--split", "train", "--steps", str(steps)],
+            work / "fit_vae.log")  # fmt: skip
+    return out
+
+
 def cache_seconds(work: Path, name: str) -> float:
-    """The latent cache's build time if `name` trained from it, else 0."""
+    """What `name` was trained from costs once: the latent cache's build time if it used the
+    cache, and the VAE's fit time if it used the work folder's fitted VAE; else 0."""
     config = checkpoint(work, name) / "train_config.json"
-    saved = work / "latent_cache.json"
-    if not (config.is_file() and saved.is_file()) or not json.loads(config.read_text())["policy"].get("latent_cache"):
+    if not config.is_file():
         return 0.0
-    return float(json.loads(saved.read_text())["seconds"])
+    policy = json.loads(config.read_text())["policy"]
+    seconds = 0.0
+    if policy.get("latent_cache") and (saved := work / "latent_cache.json").is_file():
+        seconds += float(json.loads(saved.read_text())["seconds"])
+    if policy.get("vae_model_id") == str(work / "tiny_vae"):
+        seconds += float(json.loads((work / "tiny_vae" / "fit_vae.json").read_text())["seconds"])
+    return seconds
 
 
 def trained(name: str) -> str:
@@ -606,10 +625,13 @@ def main() -> None:
     parser.add_argument(
         "--data", type=Path, default=None, help="the dataset of another work folder (its data/) instead of recording"
     )
+    parser.add_argument(
+        "--fit-vae", type=int, default=0, metavar="STEPS",
+        help="train DECOWAM with the tiny VAE fitted to the training frames for STEPS steps (0: the seeded random one)",
+    )  # fmt: skip
     args = parser.parse_args()
-    fields = {**RECIPE, **dict(args.fields)}
-    MODELS.update(decowam_models(args.schedule, fields, args.stage1_steps, args.stage2_steps))
     label = recipe_label(args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps)
+    label += f"_fitvae-{args.fit_vae}" if args.fit_vae else ""
     section, _ = run_label(args.task, label)
     args.work = args.work or REPO / "outputs" / "bench" / section.replace(":", "_")
     wanted = set(args.models.split(","))
@@ -618,6 +640,11 @@ def main() -> None:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
     data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations], args.data)
+    fields = {**RECIPE, **dict(args.fields)}
+    if args.fit_vae:
+        vae = fitted_vae(args.work, data, args.fit_vae, fields["image_size"])
+        fields.update(vae_kind="pretrained", vae_model_id=str(vae))
+    MODELS.update(decowam_models(args.schedule, fields, args.stage1_steps, args.stage2_steps))
     decowam = any(MODELS[trained(name)]["family"] == "decowam" and not is_trained(args.work, name) for name in names)
     cache = latent_cache(args.work, data, fields) if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}

@@ -21,8 +21,11 @@ from ..cameras import is_camera_key
 from .frozen_parts import build_tiny_vae
 
 
-def dataset_clips(root: str | Path, repo_id: str, size: tuple[int, int], frames: int, stride: int) -> torch.Tensor:
-    """Every clip of `frames` frames `stride` apart inside one episode: `[N, 3, frames, H, W]` in [-1, 1].
+def dataset_clips(
+    root: str | Path, repo_id: str, size: tuple[int, int], frames: int, stride: int, episodes: list[int] | None = None
+) -> torch.Tensor:
+    """Every clip of `frames` frames `stride` apart inside one episode, starting every `stride` frames:
+    `[N, 3, frames, H, W]` in [-1, 1], from `episodes` (all where None).
 
     Cameras sit side by side, each resized to `size[1] / num_cameras` wide, as the policy sees them.
     """
@@ -31,19 +34,19 @@ def dataset_clips(root: str | Path, repo_id: str, size: tuple[int, int], frames:
         k for k, f in dataset.meta.features.items() if is_camera_key(k) and f["dtype"] in ("video", "image")
     )
     per_camera = (size[0], size[1] // len(cameras))
+    stride = max(1, stride)
     clips = []
-    for episode in range(dataset.meta.total_episodes):
+    for episode in range(dataset.meta.total_episodes) if episodes is None else episodes:
         start = int(dataset.meta.episodes["dataset_from_index"][episode])
         end = int(dataset.meta.episodes["dataset_to_index"][episode])
+        # Clips start every `stride` frames and step by `stride`, so only every stride-th frame is read.
         video = torch.stack(
             [
                 torch.cat([_resize_frames(dataset[i][key], per_camera) for key in cameras], dim=-1)
-                for i in range(start, end)
+                for i in range(start, end, stride)
             ]
-        )  # [T, 3, H, W] in [0, 1]
-        span = (frames - 1) * stride
-        for first in range(0, len(video) - span, max(1, stride)):
-            clips.append(video[first : first + span + 1 : stride])
+        )  # [ceil(T / stride), 3, H, W] in [0, 1]
+        clips.extend(video[first : first + frames] for first in range(len(video) - frames + 1))
     if not clips:
         raise ValueError(f"No episode of {root} has {(frames - 1) * stride + 1} frames for a {frames}-frame clip.")
     return torch.stack(clips).permute(0, 2, 1, 3, 4) * 2.0 - 1.0

@@ -91,6 +91,24 @@ def test_fitted_tiny_vae_reconstructs_better_and_loads_with_standardized_latents
     assert abs(latents.mean().item()) < 0.2 and 0.7 < latents.std().item() < 1.3
 
 
+def test_vae_clips_come_from_the_chosen_episodes_with_frames_stride_apart(toy_dataset):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.fastwam.modeling_fastwam import _resize_frames
+
+    from lerobot_decowam.backbone.fit_vae import dataset_clips
+
+    dataset = LeRobotDataset("local/toy", root=toy_dataset)
+    start = int(dataset.meta.episodes["dataset_from_index"][1])
+    length = int(dataset.meta.episodes["dataset_to_index"][1]) - start
+    clips = dataset_clips(toy_dataset, "local/toy", (64, 64), frames=5, stride=3, episodes=[1])
+    assert len(clips) == sum(1 for first in range(0, length, 3) if first + 12 < length)
+    cameras = sorted(key for key in dataset.meta.camera_keys)
+    frame = torch.cat([_resize_frames(dataset[start + 3 + 6][key], (64, 64 // len(cameras))) for key in cameras], -1)
+    assert torch.allclose(clips[1, :, 2], frame * 2.0 - 1.0)  # clip 1 starts 3 frames in; its frame 2 is 6 later
+    everything = dataset_clips(toy_dataset, "local/toy", (64, 64), frames=5, stride=3)
+    assert len(everything) > len(clips)
+
+
 def test_a_pretrained_vae_is_pinned_by_its_hash_through_both_stages(tmp_path):
     from lerobot_decowam.modeling_decowam import DecowamPolicy
 
