@@ -633,7 +633,9 @@ def main() -> None:
     label = recipe_label(args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps)
     label += f"_fitvae-{args.fit_vae}" if args.fit_vae else ""
     section, _ = run_label(args.task, label)
-    args.work = args.work or REPO / "outputs" / "bench" / section.replace(":", "_")
+    # Every command runs from the repository root, so paths given relative to the caller's folder are resolved here.
+    args.work = args.work.resolve() if args.work else REPO / "outputs" / "bench" / section.replace(":", "_")
+    args.data = args.data.resolve() if args.data else None
     wanted = set(args.models.split(","))
     names = [name for name, spec in MODELS.items() if spec["family"] in wanted or name in wanted]
     if not names:
