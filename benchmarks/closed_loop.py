@@ -205,11 +205,11 @@ def record(work: Path, variant: str, demos: int, options: list[str], data: Path 
 
 
 def latent_cache(work: Path, data: Path, fields: dict[str, str]) -> Path:
-    from lerobot_decowam.backbone.latent_cache import build_seconds
-
     """The latent cache of `data` for DECOWAM runs with policy `fields`, built once per work folder
     (`latent_cache.json`); a cache of the same latents already in `data` is reused, with the build
     time it took then."""
+    from lerobot_decowam.backbone.latent_cache import build_seconds
+
     saved = work / "latent_cache.json"
     if saved.is_file() and Path(json.loads(saved.read_text())["path"]).is_file():
         return Path(json.loads(saved.read_text())["path"])
@@ -571,7 +571,7 @@ def recipe_field(text: str) -> tuple[str, str]:
     name, sep, value = text.partition("=")
     if not sep or not name or not value:
         raise argparse.ArgumentTypeError(f"--set {text!r} must be FIELD=VALUE, e.g. 'image_size=[96,256]'")
-    return name, value.replace(" ", "")
+    return name, value
 
 
 def recipe_label(demonstrations: str, schedule: str, fields: dict[str, str], stage1: int, stage2: int) -> str:
@@ -580,7 +580,7 @@ def recipe_label(demonstrations: str, schedule: str, fields: dict[str, str], sta
     parts = [demonstrations] + ([schedule] if schedule != "constant" else [])
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
     parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []
-    parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x')}" for key, value in fields.items()]
+    parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x')}" for key, value in fields.items()]  # 96x256
     return "_".join(parts)
 
 
