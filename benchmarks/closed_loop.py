@@ -574,12 +574,15 @@ def recipe_field(text: str) -> tuple[str, str]:
     return name, value
 
 
-def recipe_label(demonstrations: str, schedule: str, fields: dict[str, str], stage1: int, stage2: int) -> str:
+def recipe_label(
+    demonstrations: str, schedule: str, fields: dict[str, str], stage1: int, stage2: int, fit_vae: int = 0
+) -> str:
     """The name of a run's work folder and section: its demonstrations, then what it changes of the
-    recipe (`pushed_cosine`, `pushed_s1-15000`, `pushed_image_size-96x256`)."""
+    recipe (`pushed_cosine`, `pushed_s1-15000`, `pushed_image_size-96x256`, `pushed_fitvae-500`)."""
     parts = [demonstrations] + ([schedule] if schedule != "constant" else [])
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
     parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []
+    parts += [f"fitvae-{fit_vae}"] if fit_vae else []
     parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x')}" for key, value in fields.items()]  # 96x256
     return "_".join(parts)
 
@@ -630,8 +633,9 @@ def main() -> None:
         help="train DECOWAM with the tiny VAE fitted to the training frames for STEPS steps (0: the seeded random one)",
     )  # fmt: skip
     args = parser.parse_args()
-    label = recipe_label(args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps)
-    label += f"_fitvae-{args.fit_vae}" if args.fit_vae else ""
+    label = recipe_label(
+        args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps, args.fit_vae
+    )
     section, _ = run_label(args.task, label)
     # Every command runs from the repository root, so paths given relative to the caller's folder are resolved here.
     args.work = args.work.resolve() if args.work else REPO / "outputs" / "bench" / section.replace(":", "_")
