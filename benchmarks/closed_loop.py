@@ -55,7 +55,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import FIGURES, REPO, example_videos, replace_section, run  # noqa: E402
+from common import FIGURES, FIGURES_LINK, REPO, example_videos, replace_section, run  # noqa: E402
 
 REPO_ID = "local/armdog_sim_bench"
 TRAIN_SEED = 100
@@ -525,7 +525,7 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
     for name in names:
         curve, row = curves[name], rates["rates"][name]
         videos = example_videos(work, name, prefix)
-        links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.items()))
+        links = ", ".join(f"[{kind}]({FIGURES_LINK}/{path.name})" for kind, path in sorted(videos.items()))
         whole = f"{curve['a_mse'][-1]:.3f}" + ("" if curve["a_mse_mean_action"][-1] == first["a_mse_mean_action"][-1]
                                                else f" ({curve['a_mse_mean_action'][-1]:.3f})")  # fmt: skip
         seconds = completion.get(name, {}).get("completion_time_s")
@@ -556,12 +556,12 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
         tables = json.loads(measures.read_text())
         lines += [*table_b_lines(tables["table_vii_b"], tables["episodes"]), ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
-    lines += [f"![stage progress](figures/{prefix}_stage_progress.png)", ""]
+    lines += [f"![stage progress]({FIGURES_LINK}/{prefix}_stage_progress.png)", ""]
     for name in names:
         curve = work / f"{name}_curves.png"
         if curve.is_file():
             shutil.copyfile(curve, FIGURES / f"{prefix}_{curve.name}")
-            lines.append(f"![{name} learning curves](figures/{prefix}_{curve.name})")
+            lines.append(f"![{name} learning curves]({FIGURES_LINK}/{prefix}_{curve.name})")
     lines.append("")
     replace_section(REPO / "BENCHMARKS.md", *markers(section), lines)
     return table

@@ -16,6 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 # Everything runs offline; MuJoCo renders headless.
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
 FIGURES = REPO / "benchmarks" / "figures"  # plots and videos that BENCHMARKS.md links
+FIGURES_LINK = FIGURES.relative_to(REPO).as_posix()  # ... as BENCHMARKS.md, at the root, links them
 
 
 def interleaved_medians(candidates: dict[str, Callable[[], object]], repeats: int, warmup: int = 2) -> dict[str, float]:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import REPO, example_videos, replace_section, run  # noqa: E402
+from common import FIGURES_LINK, REPO, example_videos, replace_section, run  # noqa: E402
 
 EVAL_SEED = 1000
 LOG_FREQ = 100
@@ -117,7 +117,8 @@ def results_table(sim_name: str, results: dict[str, dict], videos: dict[str, dic
     lines = ["| model | steps | training time (min) | success (%) | mean max reward | videos |",
              "|---|---:|---:|---:|---:|---|"]  # fmt: skip
     for name, row in results.items():
-        links = ", ".join(f"[{kind}](figures/{path.name})" for kind, path in sorted(videos.get(name, {}).items()))
+        named = sorted(videos.get(name, {}).items())
+        links = ", ".join(f"[{kind}]({FIGURES_LINK}/{path.name})" for kind, path in named)
         lines.append(f"| {name} | {row['steps']} | {row['train_s'] / 60:.0f} | {row['pc_success']:.0f} | "
                      f"{row['avg_max_reward']:.3f} | {links} |")  # fmt: skip
     return lines

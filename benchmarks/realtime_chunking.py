@@ -40,7 +40,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import replace_section  # noqa: E402
+from common import FIGURES, FIGURES_LINK, replace_section  # noqa: E402
 
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
 FIRST_SEED = 1000
@@ -211,8 +211,8 @@ def main() -> None:
 
 
 def update_benchmarks_md(lines: list[str], figure: Path) -> None:
-    shutil.copyfile(figure, REPO / "benchmarks" / "figures" / "rtc_commands.png")
-    block = ["", *lines, "", "![commands across chunk boundaries](figures/rtc_commands.png)", ""]
+    shutil.copyfile(figure, FIGURES / "rtc_commands.png")
+    block = ["", *lines, "", f"![commands across chunk boundaries]({FIGURES_LINK}/rtc_commands.png)", ""]
     replace_section(REPO / "BENCHMARKS.md", *MARKERS, block)
 
 

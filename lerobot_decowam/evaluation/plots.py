@@ -110,3 +110,29 @@ def plot_learning_curves(
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_start_commands(points: dict[str, dict[str, tuple[list, list]]], path: str | Path) -> Path:
+    """One panel per base channel: each checkpoint's predicted first command against the recorded one.
+
+    `points[checkpoint][channel]` is (predicted, recorded) over episodes; the diagonal is a policy that
+    follows the images in full, a flat row one that commands the same in every episode.
+    """
+    channels = list(next(iter(points.values())))
+    fig, axes = plt.subplots(1, len(channels), figsize=(3.4 * len(channels), 3.3))
+    axes = np.atleast_1d(axes)
+    for ax, channel in zip(axes, channels, strict=True):
+        low, high = np.inf, -np.inf
+        for label, by_channel in points.items():
+            predicted, recorded = by_channel[channel]
+            ax.scatter(recorded, predicted, s=12, alpha=0.7, label=label)
+            low, high = min(low, *recorded, *predicted), max(high, *recorded, *predicted)
+        ax.plot([low, high], [low, high], color="black", linewidth=1, linestyle="--")
+        ax.set_title(channel)
+        ax.set_xlabel("recorded")
+    axes[0].set_ylabel("predicted")
+    axes[-1].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -5,17 +5,21 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 import torch
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_decowam.armdog.splits import compute_splits
 from lerobot_decowam.cameras import future_frame_padding
 from lerobot_decowam.cli.replay import main as replay_cli
+from lerobot_decowam.cli.start_commands import main as start_commands_cli
 from lerobot_decowam.configuration_decowam import DecowamConfig
 from lerobot_decowam.evaluation.frame_metrics import SSIM_C1, frame_mse, global_ssim, psnr
 from lerobot_decowam.evaluation.lpips_metric import alexnet_weights_path, load_lpips, lpips_distance
 from lerobot_decowam.evaluation.protocol import SPLITS_FILE, compare, markdown_table, split_episodes
 from lerobot_decowam.evaluation.replay import ReplayResult, replay_samples
+from lerobot_decowam.evaluation.start_commands import fit_channel
 
 from ..lerobot_cli import lerobot_train
 
@@ -222,3 +226,50 @@ def test_the_replay_command_runs_in_a_fresh_interpreter(checkpoint, toy_dataset,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
     assert "| tiny |" in result.stdout
+
+
+def test_start_command_fit_measures_how_much_of_the_recorded_spread_is_followed():
+    recorded = np.array([-0.1, 0.0, 0.05, 0.1, 0.2])
+    followed = fit_channel("base_vy", 0.5 * recorded + 0.1, recorded)
+    assert followed.gain == pytest.approx(0.5) and followed.correlation == pytest.approx(1.0)
+    assert followed.bias == pytest.approx(0.1 - 0.5 * recorded.mean())
+    assert followed.predicted_std == pytest.approx(0.5 * recorded.std())
+    ignored = fit_channel("base_vy", np.full(5, -0.08), recorded)
+    assert ignored.gain == 0 and ignored.correlation == 0 and ignored.bias == pytest.approx(-0.08 - recorded.mean())
+    opposed = fit_channel("base_vy", -recorded, recorded)
+    assert opposed.gain == pytest.approx(-1.0) and opposed.correlation == pytest.approx(-1.0)
+    with pytest.raises(ValueError, match="same in every episode"):
+        fit_channel("base_wz", recorded, np.full(5, 0.1))
+
+
+def test_start_commands_fit_each_varied_base_channel_at_the_episodes_first_frames(checkpoint, toy_dataset, tmp_path):
+    out = tmp_path / "start"
+    code = start_commands_cli(
+        ["--dataset-root", str(toy_dataset), "--repo-id", "local/toy", "--episodes", "0-1",
+         "--checkpoint", f"first={checkpoint}", "--checkpoint", f"again={checkpoint}",
+         "--steps", "5", "--output", str(out), "--device", "cpu"]
+    )  # fmt: skip
+    assert code == 0
+    record = json.loads((out / "start_commands.json").read_text())
+    assert record["episodes"] == [0, 1] and record["steps"] == 5
+    # The toy episodes differ in base_vx only: base_vy and base_wz start alike and are left out.
+    assert record["constant_channels"] == ["base_vy", "base_wz"]
+    assert [f["channel"] for f in record["fits"]["first"]] == ["base_vx"]
+    assert record["fits"]["first"] == record["fits"]["again"]  # the same noise for every checkpoint
+    dataset = LeRobotDataset("local/toy", root=toy_dataset)
+    starts = dataset.meta.episodes["dataset_from_index"]
+    expected = [float(torch.stack([dataset[int(s) + k]["action"][7] for k in range(5)]).mean()) for s in starts]
+    predicted, recorded = record["commands"]["first"]["base_vx"]
+    assert recorded == pytest.approx(expected, abs=1e-6) and len(predicted) == 2
+    assert "| first | base_vx |" in (out / "start_commands.md").read_text()
+    assert (out / "start_commands.png").stat().st_size > 0
+
+
+def test_start_commands_refuse_what_they_cannot_fit(checkpoint, toy_dataset, tmp_path, capsys):
+    common = ["--dataset-root", str(toy_dataset), "--repo-id", "local/toy", "--output", str(tmp_path / "o")]
+    assert start_commands_cli([*common, "--episodes", "0", "--checkpoint", str(checkpoint)]) == 2
+    assert "at least two episodes" in capsys.readouterr().err
+    assert start_commands_cli([*common, "--episodes", "0-1", "--checkpoint", f"x={tmp_path}"]) == 2
+    assert "has no config.json" in capsys.readouterr().err
+    assert start_commands_cli([*common, "--episodes", "0-9", "--checkpoint", str(checkpoint)]) == 2
+    assert "are not in" in capsys.readouterr().err
