@@ -15,8 +15,9 @@
    every sample's clip instead, as the runs before it did);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, then again on the same seeds under each of `--perturbations` (`PERTURBATIONS`: the base
-   pushed, the cube taken), as the privileged expert is, and replays the DECOWAM checkpoints on
-   the held-out split;
+   pushed, the cube taken), as the privileged expert is, replays every saved checkpoint on the
+   held-out split, and checks with `decowam-start-commands` whether each final checkpoint's first
+   base commands follow its cameras (the table's start gain);
 4. writes `stage_progress.*` (cumulative stage progress per model), `measures.*` (the paper's
    Table VII from the env's episode records: success, mean completion time, BD-SR, WBCM-SR,
    BDP-SR, AR-SR) and `train_seconds.json` into `--work`, and the task's section of BENCHMARKS.md.
@@ -403,6 +404,7 @@ def step_seconds(work: Path, name: str) -> float:
 
 EXECUTED = 8  # the actions every model executes of a chunk before it replans (`n_action_steps`)
 REPLAY_SAMPLES = 32
+START_CHANNELS = ("base_vx", "base_vy", "base_wz")  # the table's start-gain column, in this order
 
 
 def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
@@ -450,6 +452,24 @@ def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
         curve["a_mse_executed"].append(executed.a_mse)
         curve["a_mse_executed_mean_action"].append(executed.a_mse_mean_action)
     return curve
+
+
+def start_gains(work: Path, data: Path, name: str) -> dict[str, float]:
+    """Per base channel, how far the final checkpoint's first commands follow the recorded ones.
+
+    `decowam-start-commands` over the training demonstrations' first frames, where only the cameras
+    tell the episodes apart (gain 1: it follows them in full, 0: the same command everywhere), over
+    the first `EXECUTED` actions, which every model predicts.
+    """
+    steps = json.loads((checkpoint(work, name) / "train_config.json").read_text())["steps"]
+    out = work / f"{name}_start" / str(steps)
+    record = out / "start_commands.json"
+    if not record.is_file():
+        command = [sys.executable, "-m", "lerobot_decowam.cli.start_commands", "--dataset-root", str(data),
+                   "--repo-id", REPO_ID, "--split", "train", "--checkpoint", f"{name}={checkpoint(work, name)}",
+                   "--steps", str(EXECUTED), "--output", str(out), "--device", "cpu"]  # fmt: skip
+        run(command, work / f"{name}_start.log")
+    return {fit["channel"]: fit["gain"] for fit in json.loads(record.read_text())["fits"][name]}
 
 
 def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
@@ -513,15 +533,16 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
     first = curves[names[0]]
     lines = [
         f"| model | steps | training time (min) | held-out A-MSE | A-MSE, first {EXECUTED} actions | "
-        + " | ".join(f"{stage} (%)" for stage in STAGES) + " | mean completion time (s) | videos |",
-        "|---|---:|---:|---:|---:|" + "---:|" * len(STAGES) + "---:|---|",
+        + " | ".join(f"{stage} (%)" for stage in STAGES) + " | mean completion time (s) | "
+        + f"start gain, first {EXECUTED} actions ({', '.join(START_CHANNELS)}) | videos |",
+        "|---|---:|---:|---:|---:|" + "---:|" * len(STAGES) + "---:|---:|---|",
         f"| always the mean action | | | {first['a_mse_mean_action'][-1]:.3f} | "
-        f"{first['a_mse_executed_mean_action'][-1]:.3f} |" + " |" * len(STAGES) + " | |",
+        f"{first['a_mse_executed_mean_action'][-1]:.3f} |" + " |" * len(STAGES) + " | 0 | |",
     ]  # fmt: skip
     if EXPERT in rates["rates"]:  # the ceiling: it reads the true state
         seconds = completion.get(EXPERT, {}).get("completion_time_s")
         lines.append(f"| {EXPERT} | | | | | " + " | ".join(f"{rates['rates'][EXPERT][s]:.0f}" for s in STAGES)
-                     + f" | {'' if seconds is None else f'{seconds:.1f}'} | |")  # fmt: skip
+                     + f" | {'' if seconds is None else f'{seconds:.1f}'} | 1 | |")  # fmt: skip
     for name in names:
         curve, row = curves[name], rates["rates"][name]
         videos = example_videos(work, name, prefix)
@@ -529,11 +550,13 @@ def results_table(work: Path, names: list[str], curves: dict, prefix: str) -> li
         whole = f"{curve['a_mse'][-1]:.3f}" + ("" if curve["a_mse_mean_action"][-1] == first["a_mse_mean_action"][-1]
                                                else f" ({curve['a_mse_mean_action'][-1]:.3f})")  # fmt: skip
         seconds = completion.get(name, {}).get("completion_time_s")
+        start = curve.get("start_gains", {})
+        gains = ", ".join(f"{start[c]:.2f}" if c in start else "-" for c in START_CHANNELS) if start else ""
         lines.append(
             f"| {name} | {curve['steps'][-1]} | {step_seconds(work, name) / 60:.0f} | {whole} | "
             f"{curve['a_mse_executed'][-1]:.3f} | "
             + " | ".join(f"{row[s]:.0f}" for s in STAGES)
-            + f" | {'' if seconds is None else f'{seconds:.1f}'} | {links} |"
+            + f" | {'' if seconds is None else f'{seconds:.1f}'} | {gains} | {links} |"
         )
     return lines
 
@@ -669,6 +692,8 @@ def main() -> None:
     saved.write_text(json.dumps(curves, indent=1))
     for name in done:
         plot_curves(args.work, name, curves[name])
+        if "evaluates" not in MODELS[name]:  # a sampling variant's checkpoint is its model's
+            curves[name]["start_gains"] = start_gains(args.work, data, name)
     progress = [sys.executable, "-m", "lerobot_decowam.sim.legged.progress", "--output", str(args.work)]
     evals = [
         f"--eval={label}={info}"
