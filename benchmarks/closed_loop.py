@@ -606,7 +606,8 @@ def recipe_label(
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
     parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []
     parts += [f"fitvae-{fit_vae}"] if fit_vae else []
-    parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x')}" for key, value in fields.items()]  # 96x256
+    # `[96,256]` -> 96x256, `[]` -> none
+    parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x') or 'none'}" for key, value in fields.items()]
     return "_".join(parts)
 
 
