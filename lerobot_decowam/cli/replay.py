@@ -29,40 +29,24 @@ def named_checkpoint(text: str) -> tuple[str, str]:
 
 
 def episode_list(text: str) -> list[int]:
-    """`0,3,5` or `0-79` (inclusive) or a mix -> episode indices."""
-    episodes = []
     try:
-        for part in filter(None, (p.strip() for p in text.split(","))):
-            first, sep, last = part.partition("-")
-            episodes.extend(range(int(first), int(last) + 1) if sep else [int(part)])
+        return [int(e) for e in text.split(",") if e.strip()]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--episodes {text!r} must be integers or ranges like 0-79.") from None
-    return episodes
-
-
-def add_checkpoints_on_episodes(parser: argparse.ArgumentParser, dataset_help: str) -> None:
-    """The arguments every checkpoint-scoring command shares: the dataset, its episodes, the checkpoints."""
-    parser.add_argument("--dataset-root", required=True, type=Path, help=dataset_help)
-    parser.add_argument("--repo-id", required=True, help="the dataset's repo id")
-    which = parser.add_mutually_exclusive_group(required=True)
-    which.add_argument("--split", help="a split of the converter's meta/armdog/splits.json, e.g. box_val")
-    which.add_argument("--episodes", type=episode_list, help="episode indices, e.g. 0-79 or 0,4,8")
-    parser.add_argument(
-        "--checkpoint", action="append", required=True, type=named_checkpoint, help="NAME=PATH, repeatable"
-    )
-
-
-def checked_checkpoints(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, str]:
-    """`--checkpoint` as {name: path}; stops with a usage error when two share a name."""
-    checkpoints = checked_checkpoints(parser, args)
-    return checkpoints
+        raise argparse.ArgumentTypeError(f"--episodes {text!r} must be comma-separated integers.") from None
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="decowam-replay", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    add_checkpoints_on_episodes(parser, "the LeRobotDataset to replay on")
+    parser.add_argument("--dataset-root", required=True, type=Path, help="the LeRobotDataset to replay on")
+    parser.add_argument("--repo-id", required=True, help="the dataset's repo id")
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--split", help="a split of the converter's meta/armdog/splits.json, e.g. box_val")
+    which.add_argument("--episodes", type=episode_list, help="comma-separated episode indices")
+    parser.add_argument(
+        "--checkpoint", action="append", required=True, type=named_checkpoint, help="NAME=PATH, repeatable"
+    )
     parser.add_argument("--output", required=True, type=Path, help="folder for replay.json, replay.md and plots")
     parser.add_argument("--samples", type=int, default=16, help="samples spread evenly over the episodes")
     parser.add_argument("--batch-size", type=int, default=4)
@@ -72,7 +56,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-video", action="store_true", help="action metrics only (skips frame prediction)")
     parser.add_argument("--device", help="override the checkpoints' device, e.g. cpu")
     args = parser.parse_args(argv)
-    checkpoints = checked_checkpoints(parser, args)
+    checkpoints = dict(args.checkpoint)
+    if len(checkpoints) != len(args.checkpoint):
+        parser.error("each --checkpoint needs its own name")
     try:
         compare(
             checkpoints,
