@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import logging
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
@@ -94,6 +94,14 @@ class DecowamConfig(FastWAMConfig):
     # widths in Stage 1, the backbone's in Stage 2.
     max_action_dim: int | None = None
     max_state_dim: int | None = None
+    # State channels the backbone never reads: set to 0 after normalization (the dataset's mean) in
+    # training and at deployment; the Stage-2 paths still read the whole s0. A policy that sees the
+    # measured base velocity can predict the commanded one from it and learns little from its
+    # cameras (behaviour cloning's copycat problem): ARMDOG's base channels are [7, 8, 9].
+    hidden_state_indices: list[int] = field(default_factory=list)
+    # Training only: the fraction of samples whose whole state the backbone does not see (set to 0),
+    # so that it also learns to act from its cameras alone.
+    state_dropout: float = 0.0
 
     # Filled from the preset when left unset.
     image_size: tuple[int, int] | None = None
@@ -202,6 +210,7 @@ class DecowamConfig(FastWAMConfig):
             self.base_model_id = preset.base_model_id
         self.arm_indices = [int(i) for i in self.arm_indices]
         self.base_indices = [int(i) for i in self.base_indices]
+        self.hidden_state_indices = [int(i) for i in self.hidden_state_indices]
         self._validate_schedule()
         if self.text_embeddings_path is not None:
             # Precomputed contexts replace the text encoder, which is then not loaded at all.
@@ -323,6 +332,7 @@ class DecowamConfig(FastWAMConfig):
             raise ValueError("DECOWAM's video expert is not action-conditioned; set `action_conditioned: false`.")
         self._validate_widths()
         self._validate_channel_roles()
+        self._validate_state_hiding()
 
     def _validate_schedule(self) -> None:
         if self.scheduler_decay_steps is None:
@@ -379,6 +389,30 @@ class DecowamConfig(FastWAMConfig):
         if self.base_indices and self.proprio_dim is not None and max(self.base_indices) >= self.proprio_dim:
             raise ValueError(
                 f"`base_indices` {self.base_indices} must index the state too (proprio_dim={self.proprio_dim})."
+            )
+
+    def _validate_state_hiding(self) -> None:
+        if not 0 <= self.state_dropout < 1:
+            raise ValueError(f"`state_dropout` must be in [0, 1), got {self.state_dropout}.")
+        hidden = self.hidden_state_indices
+        if not hidden and not self.state_dropout:
+            return
+        if self.proprio_dim is None:
+            raise ValueError(
+                "`hidden_state_indices` and `state_dropout` hide parts of `observation.state`, which this config "
+                "leaves out (`proprio_dim=0`)."
+            )
+        out_of_range = [i for i in hidden if not 0 <= i < self.proprio_dim]
+        if out_of_range:
+            raise ValueError(
+                f"`hidden_state_indices` {hidden} has indices {out_of_range} outside the state's "
+                f"0..{self.proprio_dim - 1}."
+            )
+        if len(set(hidden)) != len(hidden):
+            raise ValueError(f"`hidden_state_indices` {hidden} repeats a channel.")
+        if len(hidden) == self.proprio_dim:
+            raise ValueError(
+                f"`hidden_state_indices` {hidden} hides the whole state; leave it out with `proprio_dim=0` instead."
             )
 
     @property

@@ -105,6 +105,8 @@ class DecowamPolicy(FastWAMPolicy):
             proprio_dim=config.model_state_dim,
             action_channels=config.action_dim,
             state_channels=config.proprio_dim,
+            hidden_state_channels=config.hidden_state_indices,
+            state_dropout=config.state_dropout,
             device=device,
             torch_dtype=dtype,
             video_train_shift=float(config.video_scheduler["train_shift"]),

@@ -10,6 +10,7 @@ function. Both samplers are batched, unlike FastWAM's one-sample `infer_*`.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from functools import partial
 from typing import Any
 
@@ -47,9 +48,13 @@ class DecowamWorldModel(FastWAM):
         paths: DecowamPaths,
         action_channels: int | None = None,
         state_channels: int | None = None,
+        hidden_state_channels: Sequence[int] = (),
+        state_dropout: float = 0.0,
         **fastwam_kwargs: Any,
     ) -> None:
         super().__init__(**fastwam_kwargs)
+        self.hidden_state_channels = [int(i) for i in hidden_state_channels]
+        self.state_dropout = float(state_dropout)
         self.paths = paths.to(self.device)
         self.action_channels = self.action_expert.action_dim if action_channels is None else int(action_channels)
         self.state_channels = self.proprio_dim if state_channels is None else int(state_channels)
@@ -191,7 +196,7 @@ class DecowamWorldModel(FastWAM):
         sample = {
             **sample,
             "action": self._padded(sample.get("action"), self.action_expert.action_dim),
-            "proprio": self._padded(sample.get("proprio"), self.proprio_dim),
+            "proprio": self._padded(self._backbone_state(sample.get("proprio")), self.proprio_dim),
         }
         inputs = self.build_inputs(sample, tiled=tiled)
         targets = self._sample_training_targets(inputs)
@@ -222,6 +227,19 @@ class DecowamWorldModel(FastWAM):
             metrics.update(aux_metrics)
         return total, metrics
 
+    def _backbone_state(self, state: torch.Tensor | None) -> torch.Tensor | None:
+        """The state `[B, (T,) D]` as the backbone reads it: `hidden_state_channels` at 0 and, in
+        training, a `state_dropout` fraction of the samples at 0 throughout."""
+        dropout = self.state_dropout if self.training else 0.0
+        if state is None or not (self.hidden_state_channels or dropout):
+            return state
+        state = state.clone()
+        state[..., self.hidden_state_channels] = 0
+        if dropout:
+            seen = torch.rand(state.shape[0], device=state.device) >= dropout
+            state = state * seen.view(-1, *([1] * (state.ndim - 1))).to(state.dtype)
+        return state
+
     # ---- sampling -----------------------------------------------------------------------------
 
     def _prepare(self, image: torch.Tensor, context, context_mask, state):
@@ -242,7 +260,7 @@ class DecowamWorldModel(FastWAM):
         context_mask = context_mask.to(device=self.device, dtype=torch.bool)
         if state is not None:
             state = state.to(device=self.device, dtype=self.torch_dtype)
-            padded = self._padded(state, self.proprio_dim)
+            padded = self._padded(self._backbone_state(state), self.proprio_dim)
             context, context_mask = self._append_proprio_to_context(context, context_mask, padded)
         elif self.proprio_encoder is not None:
             raise ValueError("This model was trained with proprio: `observation.state` is required.")

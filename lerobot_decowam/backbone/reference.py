@@ -32,7 +32,10 @@ INTERFACE_FIELDS = {
     "num_video_frames": "the video window it predicts",
     "action_video_freq_ratio": "the frames per action it predicts",
     "action_horizon": "the action chunk it predicts",
+    "hidden_state_indices": "the state channels it never read",
 }
+# What a backbone config without the field (LeRobot's FastWAM, older DECOWAM) was trained with.
+_ABSENT_MEANS = {"hidden_state_indices": []}
 _EXPERT_KEYS = ("hidden_dim", "ffn_dim", "num_heads", "attn_head_dim", "num_layers", "text_dim", "in_dim", "patch_size")
 
 
@@ -95,7 +98,8 @@ def check_architecture(backbone_config: dict, config) -> None:
                     "padded to the backbone's width)."
                 )
     for name, what in INTERFACE_FIELDS.items():
-        theirs, ours = _normalize(backbone_config.get(name)), _normalize(getattr(config, name))
+        theirs = _normalize(backbone_config.get(name, _ABSENT_MEANS.get(name)))
+        ours = _normalize(getattr(config, name))
         if theirs != ours:
             raise ValueError(
                 f"Backbone was trained with {name}={theirs!r} ({what}), but this config has {ours!r}; "
