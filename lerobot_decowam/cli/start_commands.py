@@ -22,19 +22,7 @@ from ..evaluation.plots import plot_start_commands
 from ..evaluation.protocol import checkpoint_config, split_episodes
 from ..evaluation.replay import DEFAULT_SEED, load_policy, load_replay_dataset
 from ..evaluation.start_commands import base_channels, fit_channel, start_commands
-from .replay import named_checkpoint
-
-
-def episode_range(text: str) -> list[int]:
-    """`0,3,5` or `0-79` (inclusive) or a mix -> episode indices."""
-    episodes = []
-    try:
-        for part in filter(None, (p.strip() for p in text.split(","))):
-            first, sep, last = part.partition("-")
-            episodes.extend(range(int(first), int(last) + 1) if sep else [int(part)])
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--episodes {text!r} must be integers or ranges like 0-79.") from None
-    return episodes
+from .checkpoint_args import add_checkpoints_on_episodes, checked_checkpoints
 
 
 def markdown(fits: dict[str, list], episodes: int, steps: int, constant: list[str]) -> str:
@@ -56,11 +44,10 @@ def markdown(fits: dict[str, list], episodes: int, steps: int, constant: list[st
     return "\n".join(lines) + "\n"
 
 
-def run(args: argparse.Namespace) -> dict:
+def run(args: argparse.Namespace, checkpoints: dict[str, str]) -> dict:
     episodes = split_episodes(args.dataset_root, args.split)[0] if args.split else args.episodes
     if len(episodes) < 2:
         raise ValueError(f"Give at least two episodes to fit commands across, got {episodes}.")
-    checkpoints = dict(args.checkpoint)
     for name, path in checkpoints.items():
         checkpoint_config(name, path)  # one sentence for a missing or broken checkpoint, before any loading
     fits, points, constant = {}, {}, []
@@ -105,24 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="decowam-start-commands", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--dataset-root", required=True, type=Path, help="the LeRobotDataset the episodes are in")
-    parser.add_argument("--repo-id", required=True, help="the dataset's repo id")
-    which = parser.add_mutually_exclusive_group(required=True)
-    which.add_argument("--split", help="a split of the converter's meta/armdog/splits.json")
-    which.add_argument("--episodes", type=episode_range, help="episode indices, e.g. 0-79 or 0,4,8")
-    parser.add_argument(
-        "--checkpoint", action="append", required=True, type=named_checkpoint, help="NAME=PATH, repeatable"
-    )
+    add_checkpoints_on_episodes(parser, "the LeRobotDataset the episodes are in")
     parser.add_argument("--output", required=True, type=Path, help="folder for start_commands.json, .md and .png")
     parser.add_argument("--steps", type=int, default=15, help="actions averaged per episode (15: one second)")
     parser.add_argument("--batch-size", type=int, default=4)
     parser.add_argument("--seed", type=int, default=DEFAULT_SEED, help="the sampling noise")
     parser.add_argument("--device", help="override the checkpoints' device, e.g. cpu")
     args = parser.parse_args(argv)
-    if len(dict(args.checkpoint)) != len(args.checkpoint):
-        parser.error("each --checkpoint needs its own name")
+    checkpoints = checked_checkpoints(parser, args)
     try:
-        run(args)
+        run(args, checkpoints)
     except (ValueError, DecowamConfigError, FileNotFoundError) as exc:
         print(f"decowam-start-commands: {exc}", file=sys.stderr)
         return 2

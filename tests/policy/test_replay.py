@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import shutil
 
@@ -12,6 +13,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_decowam.armdog.splits import compute_splits
 from lerobot_decowam.cameras import future_frame_padding
+from lerobot_decowam.cli.checkpoint_args import add_checkpoints_on_episodes, checked_checkpoints, episode_list
 from lerobot_decowam.cli.replay import main as replay_cli
 from lerobot_decowam.cli.start_commands import main as start_commands_cli
 from lerobot_decowam.configuration_decowam import DecowamConfig
@@ -119,6 +121,21 @@ def test_bad_requests_get_one_sentence(checkpoint, toy_dataset, tmp_path, capsys
     assert replay_cli([*elsewhere, "--episodes", "0", "--checkpoint", str(checkpoint)]) == 2
     assert "is not a LeRobotDataset: it has no meta/info.json" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_episode_lists_take_ranges_and_checkpoint_names_must_differ(capsys):
+    assert episode_list("0-2, 5,7-8") == [0, 1, 2, 5, 7, 8]
+    with pytest.raises(argparse.ArgumentTypeError, match="integers or ranges like 0-79"):
+        episode_list("0-x")
+    parser = argparse.ArgumentParser(prog="score")
+    add_checkpoints_on_episodes(parser, "data")
+    common = ["--dataset-root", "d", "--repo-id", "r", "--episodes", "0-1"]
+    args = parser.parse_args([*common, "--checkpoint", "a=p1", "--checkpoint", "p2"])
+    assert checked_checkpoints(parser, args) == {"a": "p1", "p2": "p2"}
+    args = parser.parse_args([*common, "--checkpoint", "a=p1", "--checkpoint", "a=p2"])
+    with pytest.raises(SystemExit):
+        checked_checkpoints(parser, args)
+    assert "each --checkpoint needs its own name" in capsys.readouterr().err
 
 
 def test_samples_whose_chunk_is_mostly_padding_are_left_out(toy_dataset):
