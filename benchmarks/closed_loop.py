@@ -574,10 +574,13 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     lines = ["", *table, ""]
     measures = work / "measures.json"
     if measures.is_file():  # Table VII(b) from the env's episode records, with the perturbed evaluations
-        from lerobot_decowam.sim.legged.robustness import table_b_lines
+        from lerobot_decowam.sim.legged.robustness import closure_lines, table_b_lines
 
         tables = json.loads(measures.read_text())
         lines += [*table_b_lines(tables["table_vii_b"], tables["episodes"]), ""]
+        closed = closure_lines(tables.get("first_closure", {}))
+        if closed:
+            lines += ["First closure of the gripper (its centre seen from the cube; medians):", "", *closed, ""]
     shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
     lines += [f"![stage progress]({FIGURES_LINK}/{prefix}_stage_progress.png)", ""]
     for name in names:

@@ -26,6 +26,11 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     # Where it docked: the cube about 0.85-0.88 m ahead (the layout's docking distance), square to it.
     ahead, side, heading = nominal["dock_offset"]
     assert 0.84 < ahead < 0.89 and abs(side) < 0.01 and abs(heading) < 0.02
+    # It closes once, with its gripper's centre on the cube across the table, a few mm above its centre.
+    assert nominal["closures"] == 1
+    across_ahead, across_side, above = nominal["first_closure_tcp_from_cube"]
+    assert abs(across_ahead) < 0.01 and abs(across_side) < 0.01 and 0.0 < above < 0.04
+    assert nominal["first_closure_time_s"] < nominal["stage_times_s"]["grasp"]
 
     # Pushed 10 cm while it lifts the cube: the grasp fails, it lets go, docks again and succeeds later.
     push = ["--env.perturbation.kind=base", "--env.perturbation.stage=grasp"]
@@ -33,6 +38,7 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     assert info["per_task"][0]["metrics"]["successes"] == [True]
     assert pushed["perturbation"]["applied_at_s"] == pytest.approx(pushed["stage_times_s"]["grasp"] + 0.5, abs=0.04)
     assert pushed["completion_time_s"] > nominal["completion_time_s"] + 3
+    assert pushed["closures"] == 2  # its second grasp
 
     # The cube taken from the gripper during the carry: it picks it up again where it was put back.
     _, knocked = expert_eval(tmp_path / "knocked", *task, "--env.perturbation.kind=cube")
@@ -49,8 +55,11 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     assert tables["docking"]["expert"]["docked"] == 1
     assert tables["docking"]["expert"]["ahead_m"] == pytest.approx(ahead)
     assert tables["docking"]["expert"]["ahead_sd_m"] == 0.0
+    closure = tables["first_closure"]["expert"]
+    assert closure["closed"] == 1 and closure["near_pct"] == 100.0 and closure["near_lifted_pct"] == 100.0
+    assert closure["above_mm"] == pytest.approx(1000 * above)
     text = (out / "measures.md").read_text()
-    assert "Docking pose" in text
+    assert "Docking pose" in text and "First closure of the gripper" in text
     assert "| expert | 100.0 | 100.0 | 100.0 | 100.0 | 1 / 1 / 1 |" in text  # each rate with the episodes it counts
     capsys.readouterr()
 

@@ -9,6 +9,7 @@ from lerobot_decowam.sim.legged.errors import SimOptionError
 from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, cube_from_base, in_reach
 from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
 from lerobot_decowam.sim.legged.progress import STAGES
+from lerobot_decowam.sim.legged.robustness import grasp_attempts
 
 OPTIONS = MeasureOptions()
 STILL, MOVING = np.zeros(3), np.array([0.2, 0.0, 0.0])
@@ -92,6 +93,45 @@ def test_a_grasp_without_stopping_is_no_docking_and_stages_only_count_in_order()
     assert not record["success"] and record["completion_time_s"] is None
     assert not record["docked"] and not record["coordinated"] and record["dock_offset"] is None
     assert monitor.stages.reached == 2
+
+
+def test_gripper_closures_are_counted_and_the_first_is_placed_in_the_bases_frame():
+    monitor = EpisodeMonitor(OPTIONS, control_hz=30)
+    base = np.array([-0.86, 0.0, np.pi / 2])  # facing +y: ahead is world +y, its left is world -x
+    cube = np.array([0.0, 0.0, 0.82])
+    for opening, tcp in [
+        (1.0, [0.0, -0.3, 1.0]),
+        (0.8, [0.01, 0.02, 0.86]),  # closing, not closed yet
+        (0.4, [0.01, 0.02, 0.85]),  # closed at step 2: 2 cm ahead, 1 cm to the right, 3 cm above
+        (0.1, [0.05, 0.05, 0.85]),
+        (0.9, [0.0, 0.0, 0.9]),  # opened again
+        (0.2, [0.0, 0.0, 0.9]),  # and closed a second time
+    ]:
+        feed(monitor, [(APPROACH, base, STILL)])
+        monitor.update_gripper(opening, np.array(tcp), cube, base)
+    record = monitor.record()
+    assert record["closures"] == 2
+    assert record["first_closure_time_s"] == pytest.approx(2 / 30)
+    assert record["first_closure_tcp_from_cube"] == pytest.approx([0.02, -0.01, 0.03])
+    with pytest.raises(SimOptionError, match="closed_opening must be between 0 and 1"):
+        MeasureOptions(closed_opening=1.0)
+
+
+def test_first_closures_are_summarised_across_the_table_and_above_the_cube():
+    def record(offset, grasped):
+        return {"first_closure_tcp_from_cube": offset, "stage_times_s": {"grasp": 3.0 if grasped else None}}
+
+    records = [
+        record([0.001, 0.0, 0.03], grasped=False),  # on the cube, never lifted
+        record([0.0, 0.012, 0.035], grasped=True),
+        record([0.03, 0.04, 0.03], grasped=False),  # 5 cm off
+        {"first_closure_tcp_from_cube": None, "stage_times_s": {"grasp": None}},  # never closed
+    ]
+    summary = grasp_attempts(records)
+    assert summary["closed"] == 3
+    assert summary["across_mm"] == pytest.approx(12.0) and summary["above_mm"] == pytest.approx(30.0)
+    assert summary["near_pct"] == pytest.approx(200 / 3) and summary["near_lifted_pct"] == 50.0
+    assert grasp_attempts(records[3:])["closed"] == 0
 
 
 def test_perturbations_are_seeded_start_at_their_trigger_and_spread_the_push():

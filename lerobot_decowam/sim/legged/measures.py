@@ -18,6 +18,10 @@ simulator exposes at every control step (`docs/closed_loop_measures.md` has the 
 - **BDP and AR** are success under a base or cube perturbation (`perturbation`).
 - **docking pose**: where the cube is seen from the base at the docking step (`cube_from_base`),
   recorded per episode as `dock_offset`.
+- **first closure**: where the gripper's centre point is, seen from the cube in the base's frame
+  (ahead, side, up), at the first control step its opening falls below `closed_opening`, and how
+  often it closes: a grasp that misses the cube and one that closes on it and never lifts it
+  both end before the grasp stage, and tell different stories.
 
 Stages are ordered and cumulative (`progress.StageTracker`); success is the last of them, so
 the env's `is_success` and every table agree.
@@ -51,6 +55,7 @@ class MeasureOptions:
     stopped_yaw_rate: float = 0.05
     drift: float = 0.03
     drift_yaw: float = 0.05
+    closed_opening: float = 0.5
 
     def __post_init__(self):
         if not 0 < self.reach_min < self.reach_max:
@@ -60,6 +65,8 @@ class MeasureOptions:
         for name in ("reach_lateral", "reach_heading", "stopped_speed", "stopped_yaw_rate", "drift", "drift_yaw"):
             if getattr(self, name) <= 0:
                 raise SimOptionError(f"{name} must be positive, got {getattr(self, name)}.")
+        if not 0 < self.closed_opening < 1:
+            raise SimOptionError(f"closed_opening must be between 0 and 1 (open), got {self.closed_opening}.")
 
 
 def wrap(angle: float) -> float:
@@ -77,6 +84,14 @@ def cube_from_base(base: np.ndarray, cube_xy: np.ndarray) -> tuple[float, float,
     ahead = np.cos(yaw) * dx + np.sin(yaw) * dy
     side = -np.sin(yaw) * dx + np.cos(yaw) * dy
     return float(ahead), float(side), wrap(yaw - np.arctan2(dy, dx))
+
+
+def in_base_frame(base: np.ndarray, offset: np.ndarray) -> tuple[float, float, float]:
+    """A world (dx, dy, dz) `offset` as (ahead, side, up) of the base at world (x, y, yaw) `base`."""
+    yaw = base[2]
+    ahead = np.cos(yaw) * offset[0] + np.sin(yaw) * offset[1]
+    side = -np.sin(yaw) * offset[0] + np.cos(yaw) * offset[1]
+    return float(ahead), float(side), float(offset[2])
 
 
 def in_reach(base: np.ndarray, cube_xy: np.ndarray, options: MeasureOptions) -> bool:
@@ -125,6 +140,20 @@ class EpisodeMonitor:
         self.dock_step: int | None = None
         self.dock_offset: tuple[float, float, float] | None = None
         self.phases: dict[str, _Phase] = {}
+        self.closures = 0
+        self.first_closure: tuple[float, tuple[float, float, float]] | None = None
+        self._closed = False
+
+    def update_gripper(self, opening: float, tcp: np.ndarray, cube: np.ndarray, base: np.ndarray) -> None:
+        """Feed the gripper's `opening` (1 open, 0 closed) and the world positions of its centre point
+        `tcp` and of the cube, after `update` at the same control step."""
+        closed = opening < self.options.closed_opening
+        if closed and not self._closed:
+            self.closures += 1
+            if self.first_closure is None:
+                step = self.stages.steps - 1  # `update` has counted this step already
+                self.first_closure = (step / self.control_hz, in_base_frame(base, np.asarray(tcp) - cube))
+        self._closed = closed
 
     def update(self, conditions: Sequence[bool], base: np.ndarray, velocity: np.ndarray, cube_xy: np.ndarray) -> int:
         step = self.stages.steps
@@ -184,5 +213,8 @@ class EpisodeMonitor:
             "dock_offset": None if self.dock_offset is None else list(self.dock_offset),
             "drift": drift,
             "coordinated": bool(coordinated),
+            "closures": self.closures,
+            "first_closure_time_s": None if self.first_closure is None else self.first_closure[0],
+            "first_closure_tcp_from_cube": None if self.first_closure is None else list(self.first_closure[1]),
             "measure_options": asdict(self.options),
         }

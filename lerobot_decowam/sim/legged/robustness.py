@@ -91,6 +91,33 @@ def docking_pose(records: list[dict]) -> dict[str, float | int | None]:
     }
 
 
+# A first closure this near the cube, across the table (ahead and side), is one the fingers can hold.
+NEAR_CLOSURE_M = 0.02
+
+
+def grasp_attempts(records: list[dict]) -> dict[str, float | int | None]:
+    """How the gripper first closed: in how many episodes, how far across the table from the cube
+    (median, mm) and how high above its centre (median, mm), the share of first closures within
+    `NEAR_CLOSURE_M`, and of those the share that went on to the grasp stage (the cube lifted).
+
+    Records without the closure fields (older evaluations) count as episodes without a closure.
+    """
+    closed = [record for record in records if record.get("first_closure_tcp_from_cube")]
+    if not closed:
+        return {"closed": 0, "across_mm": None, "above_mm": None, "near_pct": None, "near_lifted_pct": None}
+    offsets = np.array([record["first_closure_tcp_from_cube"] for record in closed])
+    across = np.hypot(offsets[:, 0], offsets[:, 1])
+    near = [record for record, distance in zip(closed, across, strict=True) if distance <= NEAR_CLOSURE_M]
+    lifted = [record for record in near if record["stage_times_s"].get("grasp") is not None]
+    return {
+        "closed": len(closed),
+        "across_mm": float(1000 * np.median(across)),
+        "above_mm": float(1000 * np.median(offsets[:, 2])),
+        "near_pct": 100.0 * len(near) / len(closed),
+        "near_lifted_pct": 100.0 * len(lifted) / len(near) if near else None,
+    }
+
+
 def robustness_rates(by_kind: dict[str, list[dict]]) -> dict[str, float | None]:
     """Table VII(b) for one model from its records per perturbation kind; `None` where not evaluated."""
     rates: dict[str, float | None] = dict.fromkeys(RATES)
@@ -144,14 +171,40 @@ def docking_lines(docking: dict[str, dict]) -> list[str]:
     return lines
 
 
+def closure_lines(closures: dict[str, dict]) -> list[str]:
+    """How each model's gripper first closed, as markdown rows; none where no gripper closed."""
+    closed = {name: row for name, row in closures.items() if row["closed"]}
+    if not closed:
+        return []
+    near = f"{1000 * NEAR_CLOSURE_M:.0f} mm"
+    lines = [
+        f"| model | episodes with a closure | across the table (mm) | above the cube (mm) | within {near} (%) "
+        f"| of those, lifted (%) |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for name, row in closed.items():
+        lines.append(
+            f"| {name} | {row['closed']} | {row['across_mm']:.0f} | {row['above_mm']:.0f} | "
+            f"{_cell(row['near_pct'], 0)} | {_cell(row['near_lifted_pct'], 0)} |"
+        )
+    return lines
+
+
 def markdown_tables(
-    table_a: dict[str, dict], table_b: dict[str, dict], episodes: dict[str, dict[str, int]], docking: dict[str, dict]
+    table_a: dict[str, dict],
+    table_b: dict[str, dict],
+    episodes: dict[str, dict[str, int]],
+    docking: dict[str, dict],
+    closures: dict[str, dict] | None = None,
 ) -> str:
     lines = ["Table VII(a)", "", *table_a_lines(table_a, episodes), "", "Table VII(b)", ""]
     lines += table_b_lines(table_b, episodes)
     docked = docking_lines(docking)
     if docked:
         lines += ["", "Docking pose (the cube seen from the docked base)", "", *docked]
+    closed = closure_lines(closures or {})
+    if closed:
+        lines += ["", "First closure of the gripper (its centre seen from the cube; medians)", "", *closed]
     return "\n".join(lines) + "\n"
 
 
@@ -163,11 +216,11 @@ def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> st
     table_b = {name: robustness_rates(kinds) for name, kinds in by_model.items()}
     episodes = {name: {kind: len(records) for kind, records in kinds.items()} for name, kinds in by_model.items()}
     docking = {name: docking_pose(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
-    text = markdown_tables(table_a, table_b, episodes, docking)
+    closures = {name: grasp_attempts(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    text = markdown_tables(table_a, table_b, episodes, docking, closures)
     (output / "measures.md").write_text(text)
-    (output / "measures.json").write_text(
-        json.dumps({"episodes": episodes, "table_vii_a": table_a, "table_vii_b": table_b, "docking": docking}, indent=2)
-    )
+    tables = {"table_vii_a": table_a, "table_vii_b": table_b, "docking": docking, "first_closure": closures}
+    (output / "measures.json").write_text(json.dumps({"episodes": episodes, **tables}, indent=2))
     charted = {name: {r: row[r] or 0.0 for r in RATES} for name, row in table_b.items()}
     plot_stage_rates(charted, RATES, output / "measures.png", ylabel="success rate (%)")
     return text

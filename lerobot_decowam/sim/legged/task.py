@@ -209,6 +209,7 @@ class LeggedPickPlace(Lift):
         self.arm_dof_addr = np.array([m.get_joint_qvel_addr(j) for j in arm_joints])
         self.arm_joint_range = np.array([m.jnt_range[m.joint_name2id(j)] for j in arm_joints])
         self._finger_qpos = m.get_joint_qpos_addr(FINGER_JOINT)
+        self._tcp_site = m.site_name2id(TCP_SITE)
         self._cube_qpos = m.get_joint_qpos_addr(self.cube.joints[0])
         self._target_geom = m.geom_name2id("target")
         self._gripper_bodies = {i for i in range(m.nbody) if m.body_id2name(i).startswith("gripper0_")}
@@ -275,6 +276,10 @@ class LeggedPickPlace(Lift):
 
     def gripper_opening(self) -> float:
         return interface.gripper_opening(self.sim.data.qpos[self._finger_qpos])
+
+    def tcp_position(self) -> np.ndarray:
+        """(3,) world position of the gripper's centre point, between the fingertips."""
+        return self.sim.data.site_xpos[self._tcp_site].copy()
 
     def base_pose_xy_yaw(self) -> np.ndarray:
         return self.sim.data.qpos[self.base_qpos_addr].copy()
@@ -371,9 +376,10 @@ class LeggedPickPlace(Lift):
 
     def update_monitor(self, monitor: EpisodeMonitor) -> int:
         """Feed `monitor` this control step's state (stages under its options, base, cube); stages reached."""
-        return monitor.update(
-            self.stage_conditions(monitor.options), self.base_pose_xy_yaw(), self.base_velocity(), self.cube_pose()[:2]
-        )
+        base, cube = self.base_pose_xy_yaw(), self.cube_pose()[:3]
+        reached = monitor.update(self.stage_conditions(monitor.options), base, self.base_velocity(), cube[:2])
+        monitor.update_gripper(self.gripper_opening(), self.tcp_position(), cube, base)
+        return reached
 
     # ── perturbations ───────────────────────────────────────────────────────
 
