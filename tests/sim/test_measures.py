@@ -104,6 +104,8 @@ def test_gripper_closures_are_counted_and_the_first_is_placed_in_the_bases_frame
         (0.8, [0.01, 0.02, 0.86]),  # closing, not closed yet
         (0.4, [0.01, 0.02, 0.85]),  # closed at step 2: 2 cm ahead, 1 cm to the right, 3 cm above
         (0.1, [0.05, 0.05, 0.85]),
+        (0.6, [0.05, 0.05, 0.85]),  # hovering around the threshold is still the same closure
+        (0.3, [0.05, 0.05, 0.85]),
         (0.9, [0.0, 0.0, 0.9]),  # opened again
         (0.2, [0.0, 0.0, 0.9]),  # and closed a second time
     ]:

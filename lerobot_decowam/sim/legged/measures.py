@@ -20,8 +20,9 @@ simulator exposes at every control step (`docs/closed_loop_measures.md` has the 
   recorded per episode as `dock_offset`.
 - **first closure**: where the gripper's centre point is, seen from the cube in the base's frame
   (ahead, side, up), at the first control step its opening falls below `closed_opening`, and how
-  often it closes: a grasp that misses the cube and one that closes on it and never lifts it
-  both end before the grasp stage, and tell different stories.
+  often it closes (opening past halfway back to fully open in between): a grasp that misses the
+  cube and one that closes on it and never lifts it both end before the grasp stage, and tell
+  different stories.
 
 Stages are ordered and cumulative (`progress.StageTracker`); success is the last of them, so
 the env's `is_success` and every table agree.
@@ -147,13 +148,17 @@ class EpisodeMonitor:
     def update_gripper(self, opening: float, tcp: np.ndarray, cube: np.ndarray, base: np.ndarray) -> None:
         """Feed the gripper's `opening` (1 open, 0 closed) and the world positions of its centre point
         `tcp` and of the cube, after `update` at the same control step."""
-        closed = opening < self.options.closed_opening
-        if closed and not self._closed:
+        if self._closed:
+            # Open again only past halfway back to fully open: a closing command that hovers around
+            # `closed_opening` is one closure, not many.
+            self._closed = opening <= (1.0 + self.options.closed_opening) / 2
+            return
+        if opening < self.options.closed_opening:
+            self._closed = True
             self.closures += 1
             if self.first_closure is None:
                 step = self.stages.steps - 1  # `update` has counted this step already
                 self.first_closure = (step / self.control_hz, in_base_frame(base, np.asarray(tcp) - cube))
-        self._closed = closed
 
     def update(self, conditions: Sequence[bool], base: np.ndarray, velocity: np.ndarray, cube_xy: np.ndarray) -> int:
         step = self.stages.steps
