@@ -78,9 +78,11 @@ class DecowamConfig(FastWAMConfig):
     # The embodiment's interface. Left `None`, each comes from the training dataset (`interface.py`):
     # the widths of `action` and `observation.state`, and the channel roles from the action's names
     # (base velocity `base_vx`, `base_vy`, `base_wz`; the other named channels are the arm's). Without
-    # a dataset they are ARMDOG's. `proprio_dim=0` leaves a dataset's state out.
+    # a dataset they are ARMDOG's. `proprio_dim=0` leaves a dataset's state out, which `use_state`
+    # then records: saved as `proprio_dim: null`, the width alone would be the dataset's again.
     action_dim: int | None = None
     proprio_dim: int | None = None
+    use_state: bool = True
     action_horizon: int = 48
     n_action_steps: int = 48
     num_video_frames: int = 49
@@ -182,11 +184,14 @@ class DecowamConfig(FastWAMConfig):
     def __post_init__(self) -> None:
         # Until a dataset is declared, the interface fields left unset take provisional values.
         self._from_dataset = {name for name in INTERFACE_FIELDS if getattr(self, name) is None}
+        if self.proprio_dim == 0:
+            self.use_state = False
+        if not self.use_state:
+            self.proprio_dim = None
+            self._from_dataset.discard("proprio_dim")
         provisional = interface_from_features(self.input_features, self.output_features)
         for name in self._from_dataset:
             setattr(self, name, getattr(provisional, name))
-        if self.proprio_dim == 0:
-            self.proprio_dim = None
         preset = get_preset(self.preset, self.action_dim)
         if self.image_size is None:
             self.image_size = preset.image_size

@@ -87,6 +87,25 @@ def test_config_round_trip(tmp_path):
         assert getattr(loaded, field.name) == getattr(config, field.name), field.name
 
 
+def test_a_config_without_the_state_keeps_it_out_after_saving_and_a_new_dataset(tmp_path):
+    config = tiny_config(proprio_dim=0, base_indices=[], arm_indices=[])
+    assert config.proprio_dim is None and not config.use_state
+    config._save_pretrained(tmp_path)
+    loaded = PreTrainedConfig.from_pretrained(tmp_path)
+    # A resumed run declares its dataset again, state included: the state must stay out.
+    features = {
+        "observation.images.image": {"dtype": "video", "shape": [64, 64, 3], "names": None},
+        "observation.state": {"dtype": "float32", "shape": [14], "names": None},
+        "action": {"dtype": "float32", "shape": [14], "names": None},
+    }
+    loaded.set_dataset_feature_metadata(features)
+    assert loaded.proprio_dim is None and "observation.state" not in loaded.input_features
+    assert DecowamPolicy(loaded).model.proprio_encoder is None
+    with_state = tiny_config()
+    with_state.set_dataset_feature_metadata(features)
+    assert with_state.proprio_dim == 14 and "observation.state" in with_state.input_features
+
+
 def test_presets_fill_only_unset_fields():
     config = DecowamConfig(preset="tiny", image_size=(96, 128), device="cpu")
     assert config.image_size == (96, 128)
