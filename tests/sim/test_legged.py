@@ -23,6 +23,7 @@ from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sample_layout
 from lerobot_decowam.sim.legged.progress import STAGES, stages_reached
 from lerobot_decowam.sim.legged.progress import main as progress_main
+from lerobot_decowam.sim.legged.trace import main as trace_main
 
 from ..lerobot_cli import ENV, lerobot_eval, lerobot_rollout, lerobot_train
 from .scripted_policy import scripted_eval
@@ -280,6 +281,26 @@ def trained(converted, tmp_path_factory) -> tuple[Path, str]:
     """A tiny DECOWAM trained two steps on the sim demonstrations: (checkpoint, training log)."""
     dataset, _ = converted
     return lerobot_train(dataset, REPO_ID, tmp_path_factory.mktemp("legged_train") / "train")
+
+
+def test_a_trace_follows_one_closed_loop_episode_step_by_step(trained, tmp_path, capsys):
+    checkpoint, _ = trained
+    out = tmp_path / "trace.json"
+    env = ["--env.task=PickPlaceShort-v0", "--env.episode_length=4",
+           f"--env.observation_height={SIZE[0]}", f"--env.observation_width={SIZE[1]}"]  # fmt: skip
+    assert trace_main(["--checkpoint", str(checkpoint), "--seed", "7", "--output", str(out), "--every", "1", *env]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert len(rows) == 4  # one per policy step, none from the env's reset after the last
+    assert [row["t"] for row in rows] == pytest.approx([i / 15 for i in range(4)], abs=1e-6)
+    assert all(len(row["command"]) == 14 for row in rows)
+    first = rows[0]
+    # At the reset the gripper is open, away from the cube and above it, and no stage holds.
+    assert first["opening"] > 0.9 and not first["touching"] and first["stages"] == []
+    assert first["tcp_from_cube"][0] < -0.2 and first["tcp_from_cube"][2] > 0.3
+    printed = capsys.readouterr().out
+    assert len([line for line in printed.splitlines() if " | " in line]) == 1 + 4  # the header, a row per step
+    assert trace_main(["--checkpoint", str(tmp_path), "--seed", "7", "--output", str(out)]) == 2
+    assert "has no config.json" in capsys.readouterr().err
 
 
 def test_checkpoint_trained_on_sim_demonstrations_runs_in_lerobot_eval(trained, tmp_path):
