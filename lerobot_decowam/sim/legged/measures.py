@@ -80,11 +80,9 @@ def cube_from_base(base: np.ndarray, cube_xy: np.ndarray) -> tuple[float, float,
     `ahead` and `side` (m) are along and across the base's heading (side positive to its left);
     the heading error (rad) is the base's yaw minus the bearing to the cube.
     """
-    x, y, yaw = base
-    dx, dy = cube_xy[0] - x, cube_xy[1] - y
-    ahead = np.cos(yaw) * dx + np.sin(yaw) * dy
-    side = -np.sin(yaw) * dx + np.cos(yaw) * dy
-    return float(ahead), float(side), wrap(yaw - np.arctan2(dy, dx))
+    dx, dy = cube_xy[0] - base[0], cube_xy[1] - base[1]
+    ahead, side, _ = in_base_frame(base, np.array([dx, dy, 0.0]))
+    return ahead, side, wrap(base[2] - np.arctan2(dy, dx))
 
 
 def in_base_frame(base: np.ndarray, offset: np.ndarray) -> tuple[float, float, float]:
