@@ -2,7 +2,7 @@
 
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
-        [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked]
+        [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked|pushed_no_pauses]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
 
@@ -31,7 +31,8 @@ is recorded, and every command is executed with small arm noise (`record --comma
 docking pose, and the expert drives back; `dock_error` has the expert dock off its docking pose
 in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both;
 `pushed_docked` pushes every base once, half on the way to the dock as `pushed` does and half
-just after docking, where the expert's arm makes up for the push.
+just after docking, where the expert's arm makes up for the push; `pushed_no_pauses` is `pushed`
+without the expert's pauses (`record --no-pauses`).
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.action_noise_scale=0`, `decowam_stage1_noise0`) or replanning every 4 actions
@@ -99,6 +100,10 @@ PUSHED_TWICE = ["--perturbation", PUSH, "--perturbation", PUSH_DOCKED, "--pertur
 # errors) and its arm makes up for it; the expert completes 8 of 8 alone and 40 of 40 with the
 # pushes, each at its first attempt.
 DOCK_ERROR = ["--dock-error", "ahead=0.02,side=0.03,yaw=0.04,fraction=0.5"]
+# The pushed demonstrations again without the expert's pauses (`record --no-pauses`): after docking
+# the arm descends at once, and the gripper lifts as soon as it has closed. A policy that sees one
+# frame cannot tell how long a pause has lasted; the models stalled where the expert pauses.
+PUSHED_NO_PAUSES = [*PUSHED, "--no-pauses"]
 DEMONSTRATIONS = {
     "clean": [],
     "recovery": RECOVERY,
@@ -106,6 +111,7 @@ DEMONSTRATIONS = {
     "dock_error": DOCK_ERROR,
     "pushed_dock_error": [*PUSHED, *DOCK_ERROR],
     "pushed_docked": PUSHED_TWICE,
+    "pushed_no_pauses": PUSHED_NO_PAUSES,
 }
 
 

@@ -7,6 +7,10 @@ target, open and raise the arm. Arm goals come from `ArmIK` at the start of each
 motion and are interpolated in joint space; base commands come from a proportional controller
 on the pose error with an acceleration limit.
 
+`pauses=False` drops the script's still segments (the hover over the cube after docking, the
+waits before and after closing, around the release and at the end): each motion then follows the
+one before at once, so no image of a demonstration is followed by a wait of a length it does not show.
+
 The expert replans from the true state: the base controller closes the loop on the base pose
 throughout, and when the cube is not held after the lift, slips out during the carry, or is
 not on the target after the release (a push or a knock), it opens the gripper, raises the arm
@@ -58,8 +62,9 @@ def down_rotation(yaw: float) -> np.ndarray:
 class Expert:
     """Scripted demonstrator: iterate `commands()` right after `task.reset_episode`, one command per control step."""
 
-    def __init__(self, task: LeggedPickPlace):
+    def __init__(self, task: LeggedPickPlace, pauses: bool = True):
         self.task = task
+        self.pauses = pauses
         model = task.sim.model._model
         self.ik = ArmIK(model, TCP_SITE, task.arm_qpos_addr, task.arm_dof_addr, task.arm_joint_range)
         self.ik_error = 0.0  # largest IK residual of the episode, for diagnostics
@@ -114,7 +119,12 @@ class Expert:
     def _segment(
         self, seconds: float, arm: np.ndarray | None = None, grip: float | None = None, base: np.ndarray | None = None
     ) -> Iterator[np.ndarray]:
-        """Interpolate arm joints and gripper opening to their goals over `seconds` while driving the base."""
+        """Interpolate arm joints and gripper opening to their goals over `seconds` while driving the base.
+
+        A segment with neither goal is a pause; without `pauses` it is skipped.
+        """
+        if arm is None and grip is None and not self.pauses:
+            return
         n = max(1, round(seconds * CONTROL_HZ))
         arm0, grip0 = self._arm.copy(), self._grip
         for k in range(1, n + 1):
@@ -184,7 +194,8 @@ class Expert:
 
         cube = task.cube_pose()[:3]  # the true pose now; the plan is where it was
         grasp = np.array([cube[0], cube[1], TABLE_TOP + GRASP_HEIGHT])
-        yield from self._segment(0.8, arm=self._solve(grasp + [0.0, 0.0, HOVER], yaw))
+        if self.pauses:  # the arm is at the hover already, up to the base's docking error: a pause
+            yield from self._segment(0.8, arm=self._solve(grasp + [0.0, 0.0, HOVER], yaw))
         yield from self._segment(0.8, arm=self._solve(grasp, yaw))
         yield from self._segment(0.2)
         yield from self._segment(0.4, grip=0.0)

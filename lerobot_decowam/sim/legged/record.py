@@ -5,7 +5,7 @@
         [--command-noise arm=RAD,base=M_PER_S,correlation_s=S]
         [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M [--perturbation ...] --perturbed-fraction F]
         [--native-rates [arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,base_command_hz=5,jitter_s=0.001]]
-        [--dock-error ahead=M,side=M,yaw=RAD,fraction=F]
+        [--dock-error ahead=M,side=M,yaw=RAD,fraction=F] [--no-pauses]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
@@ -21,6 +21,9 @@ gets one of them, a seeded choice (`chosen_perturbation`). `--dock-error` has th
 seeded offset from its docking pose in a seeded share of the episodes and grasp from there
 (`dock_error`): demonstrations of the arm making up for the base. These options' episodes may
 fail; the exit status then stays 0 and the summary counts the successes.
+
+`--no-pauses` records the expert without its still segments (`expert.Expert`'s `pauses`): a
+policy that sees one frame cannot tell how long a pause has lasted, so it cannot tell when to end it.
 
 `--native-rates` samples every stream at the robot's own rate with clock jitter (`native_rates`)
 and holds base commands between their updates; each episode's summary reports how far the
@@ -123,6 +126,7 @@ def record_episodes(
     perturbed_fraction: float = 1.0,
     rates: NativeRates | None = None,
     dock_error: DockError | None = None,
+    pauses: bool = True,
 ) -> list[dict]:
     """Record `episodes` expert episodes; one summary per episode (path, seed, success, steps, stages, seconds).
 
@@ -134,7 +138,8 @@ def record_episodes(
     and `dock_step` is the step the base docked at (`measures.EpisodeMonitor`), None if it did not.
     One of `perturbations` (`chosen_perturbation`) applies to each episode `perturbed(seed,
     perturbed_fraction)` selects, and its summary names it; `dock_error` applies to those its own
-    seeded draw selects, whose summaries give the `dock_offset`.
+    seeded draw selects, whose summaries give the `dock_offset`. `pauses=False` drops the expert's
+    still segments.
     """
     from .conversion_check import alignment_errors
     from .expert import Expert
@@ -148,7 +153,7 @@ def record_episodes(
         raise ValueError(f"--camera-hz must divide the control rate {CONTROL_HZ}, got {camera_hz}.")
     folder = task_folder or f"sim_pick_place_{variant}"
     task = LeggedPickPlace(variant, camera_size=camera_size)
-    expert = Expert(task)
+    expert = Expert(task, pauses)
     summaries = []
     monitor = EpisodeMonitor(MeasureOptions(), CONTROL_HZ)
     try:
@@ -232,6 +237,9 @@ def main(argv: list[str] | None = None) -> int:
         "by default)",
         bare=True,
     )
+    parser.add_argument(
+        "--no-pauses", dest="pauses", action="store_false", help="the expert without its still segments"
+    )
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}.")
@@ -251,6 +259,7 @@ def main(argv: list[str] | None = None) -> int:
         args.perturbed_fraction,
         args.native_rates,
         args.dock_error,
+        args.pauses,
     )
     successes = sum(s["success"] for s in summaries)
     print(json.dumps({"episodes": summaries, "successes": successes}, indent=1))
