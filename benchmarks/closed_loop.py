@@ -195,7 +195,9 @@ def record(work: Path, variant: str, demos: int, options: list[str], data: Path 
     raw = work / "raw"
     python = [sys.executable, "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(raw), "--variant", variant]
     run([*python, "--episodes", str(demos), "--seed", str(TRAIN_SEED), *options], work / "record_train.log")
-    run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val"],
+    # The held-out split is unperturbed, but shows the same expert: without pauses where the demonstrations are.
+    expert = [option for option in options if option == "--no-pauses"]
+    run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val", *expert],
         work / "record_val.log")  # fmt: skip
     splits = work / "splits.yaml"
     splits.write_text(f'train: ["sim_pick_place_{variant}"]\nval: ["sim_val"]\n')
