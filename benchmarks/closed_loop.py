@@ -57,7 +57,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import FIGURES, FIGURES_LINK, REPO, example_videos, replace_section, run  # noqa: E402
+from common import FIGURES, FIGURES_LINK, REPO, example_videos, publish, replace_section, run  # noqa: E402
 
 REPO_ID = "local/armdog_sim_bench"
 TRAIN_SEED = 100
@@ -589,13 +589,13 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
         closed = closure_lines(tables.get("first_closure", {}))
         if closed:
             lines += ["First closure of the gripper (its centre seen from the cube; medians):", "", *closed, ""]
-    shutil.copyfile(work / "stage_progress.png", FIGURES / f"{prefix}_stage_progress.png")
-    lines += [f"![stage progress]({FIGURES_LINK}/{prefix}_stage_progress.png)", ""]
+    progress = publish(work / "stage_progress.png", f"{prefix}_stage_progress.png")
+    lines += [f"![stage progress]({FIGURES_LINK}/{progress.name})", ""]
     for name in names:
         curve = work / f"{name}_curves.png"
         if curve.is_file():
-            shutil.copyfile(curve, FIGURES / f"{prefix}_{curve.name}")
-            lines.append(f"![{name} learning curves]({FIGURES_LINK}/{prefix}_{curve.name})")
+            published = publish(curve, f"{prefix}_{curve.name}")
+            lines.append(f"![{name} learning curves]({FIGURES_LINK}/{published.name})")
     lines.append("")
     replace_section(REPO / "BENCHMARKS.md", *markers(section), lines)
     return table

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import statistics
 import subprocess
 import sys
@@ -74,11 +73,23 @@ def run(command: list[str], log: Path) -> None:
         sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")
 
 
+def publish(source: Path, name: str) -> Path:
+    """`source` copied into `FIGURES` as `name`, unless a byte-identical figure is there already under
+    another name (a model's video or curves shown again in a later section): that one is returned."""
+    FIGURES.mkdir(exist_ok=True)
+    data = source.read_bytes()
+    for existing in sorted(FIGURES.glob(f"*{source.suffix}")):
+        if existing.name != name and existing.stat().st_size == len(data) and existing.read_bytes() == data:
+            return existing
+    target = FIGURES / name
+    target.write_bytes(data)
+    return target
+
+
 def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
     """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`."""
     info = json.loads((work / f"{name}_eval" / "eval_info.json").read_text())
     picked = {}
-    FIGURES.mkdir(exist_ok=True)
     for task in info["per_task"]:
         metrics = task["metrics"]
         # lerobot-eval renders the first episodes, in order.
@@ -86,7 +97,5 @@ def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
             kind = "success" if success else "failure"
             if kind in picked:
                 continue
-            target = FIGURES / f"{prefix}_{name}_{kind}.mp4"
-            shutil.copyfile(video, target)
-            picked[kind] = target
+            picked[kind] = publish(Path(video), f"{prefix}_{name}_{kind}.mp4")
     return picked
