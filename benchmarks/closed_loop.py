@@ -5,6 +5,7 @@
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked|pushed_no_pauses]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
+        [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -42,7 +43,8 @@ recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DE
 field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
 `tiny` VAE fitted to the training frames, `decowam-fit-vae`). `--data` trains on the
 dataset another work folder recorded, so a change of the recipe compares on the same
-demonstrations without recording them again.
+demonstrations without recording them again. `--peer-steps act=1000` trains ACT (or Diffusion
+Policy) for other steps than its default, to match the wall-clock budget of a DECOWAM run.
 """
 
 from __future__ import annotations
@@ -667,7 +669,16 @@ def main() -> None:
         "--fit-vae", type=int, default=0, metavar="STEPS",
         help="train DECOWAM with the tiny VAE fitted to the training frames for STEPS steps (0: the seeded random one)",
     )  # fmt: skip
+    parser.add_argument(
+        "--peer-steps", action="append", default=[], type=recipe_field, metavar="MODEL=STEPS",
+        help="ACT's or Diffusion Policy's training steps instead of its default (act=1000: a DECOWAM run's budget)",
+    )  # fmt: skip
     args = parser.parse_args()
+    for peer, steps in args.peer_steps:
+        if peer not in ("act", "diffusion") or not steps.isdigit():
+            parser.error(f"--peer-steps takes act=STEPS or diffusion=STEPS, got {peer}={steps}.")
+        spec = MODELS[peer]
+        spec["args"] = [*(arg for arg in spec["args"] if not arg.startswith("--steps=")), f"--steps={steps}"]
     label = recipe_label(
         args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps, args.fit_vae
     )
