@@ -336,18 +336,47 @@ def perturbed(perturbation: str) -> list[str]:
     return [] if perturbation == "none" else [f"--env.perturbation.kind={perturbation}"]
 
 
-def evaluate(work: Path, name: str, episodes: int, task: str, perturbation: str = "none") -> Path:
-    out = eval_folder(work, name, perturbation)
-    info = out / "eval_info.json"
-    if info.is_file():
-        return info
+EVAL_BATCH = 2
+RENDERED_EPISODES = 10  # lerobot-eval renders the first 10 episodes of a run
+
+
+def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, task: str, perturbation: str) -> None:
+    """`lerobot-eval` of `name` on `episodes` seeds from `seed`, `EVAL_BATCH` environments at a time, into `out`."""
     overrides = [f"--policy.{key}={value}" for key, value in MODELS[name].get("policy", {}).items()]
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
-         "--eval.batch_size=2", f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}",
+         f"--eval.batch_size={EVAL_BATCH}", f"--seed={seed}", "--policy.device=cpu", f"--output_dir={out}",
          f"--env.episode_records={out / 'episodes'}", *perturbed(perturbation), *overrides],
         work / f"{out.name}.log")  # fmt: skip
+
+
+def evaluate(work: Path, name: str, episodes: int, task: str, perturbation: str = "none") -> Path:
+    out = eval_folder(work, name, perturbation)
+    info = out / "eval_info.json"
+    if not info.is_file():
+        lerobot_eval(work, name, out, episodes, EVAL_SEED, task, perturbation)
+    if perturbation == "none":
+        render_first_success(work, name, task)
     return info
+
+
+def render_first_success(work: Path, name: str, task: str) -> None:
+    """When `name`'s first success lies past the episodes `lerobot-eval` rendered, run the batch that
+    holds it again into `{name}_eval_rendered`, for its video (`example_videos`).
+
+    The same seeds in the same batch give the same episodes: the simulator is deterministic and the
+    policy's sampling noise is drawn per batch from `inference_seed`, so a batch of one would not do.
+    The rerun's own outcomes label its videos, so a rerun that diverged is shown as what it did."""
+    out = work / f"{name}_eval_rendered"
+    if (out / "eval_info.json").is_file():
+        return
+    info = json.loads((eval_folder(work, name) / "eval_info.json").read_text())
+    successes = [success for group in info["per_task"] for success in group["metrics"]["successes"]]
+    first = next((index for index, success in enumerate(successes) if success), None)
+    if first is None or first < RENDERED_EPISODES:
+        return
+    start = first - first % EVAL_BATCH
+    lerobot_eval(work, name, out, EVAL_BATCH, EVAL_SEED + start, task, "none")
 
 
 EXPERT = "privileged expert"

@@ -87,15 +87,18 @@ def publish(source: Path, name: str) -> Path:
 
 
 def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
-    """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`."""
-    info = json.loads((work / f"{name}_eval" / "eval_info.json").read_text())
+    """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`; then,
+    for a kind still missing, those of `{name}_eval_rendered` (an episode rendered again)."""
     picked = {}
-    for task in info["per_task"]:
-        metrics = task["metrics"]
-        # lerobot-eval renders the first episodes, in order.
-        for video, success in zip(metrics.get("video_paths", []), metrics["successes"], strict=False):
-            kind = "success" if success else "failure"
-            if kind in picked:
-                continue
-            picked[kind] = publish(Path(video), f"{prefix}_{name}_{kind}.mp4")
+    for folder in (work / f"{name}_eval", work / f"{name}_eval_rendered"):
+        if not (folder / "eval_info.json").is_file():
+            continue
+        for task in json.loads((folder / "eval_info.json").read_text())["per_task"]:
+            metrics = task["metrics"]
+            # lerobot-eval renders the first episodes, in order.
+            for video, success in zip(metrics.get("video_paths", []), metrics["successes"], strict=False):
+                kind = "success" if success else "failure"
+                if kind in picked:
+                    continue
+                picked[kind] = publish(Path(video), f"{prefix}_{name}_{kind}.mp4")
     return picked
