@@ -36,8 +36,9 @@ just after docking, where the expert's arm makes up for the push; `pushed_no_pau
 without the expert's pauses (`record --no-pauses`).
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
-(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`) or replanning every 4 actions
-(`--policy.n_action_steps=4`, `decowam_stage1_replan4`), without training. Each set of
+(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4 actions
+(`--policy.n_action_steps=4`, `decowam_stage1_replan4`) or fresh sampling noise for every chunk
+(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`), without training. Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
 recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
 field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
@@ -118,8 +119,14 @@ DEMONSTRATIONS = {
 
 
 # Inference settings a trained DECOWAM is evaluated with again: deterministic sampling from the mean
-# noise, and replanning every 4 actions (0.27 s) instead of 8.
-SAMPLING_VARIANTS = {"noise0": {"action_noise_scale": 0.0}, "replan4": {"n_action_steps": 4}}
+# noise, replanning every 4 actions (0.27 s) instead of 8, and fresh noise for every chunk. With
+# FastWAM's fixed `inference_seed` every chunk starts from the same noise, so a policy whose
+# observation stops changing repeats the same chunk.
+SAMPLING_VARIANTS = {
+    "noise0": {"action_noise_scale": 0.0},
+    "replan4": {"n_action_steps": 4},
+    "fresh_noise": {"inference_seed": None},
+}
 
 
 def decowam_models(
@@ -342,7 +349,8 @@ RENDERED_EPISODES = 10  # lerobot-eval renders the first 10 episodes of a run
 
 def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, task: str, perturbation: str) -> None:
     """`lerobot-eval` of `name` on `episodes` seeds from `seed`, `EVAL_BATCH` environments at a time, into `out`."""
-    overrides = [f"--policy.{key}={value}" for key, value in MODELS[name].get("policy", {}).items()]
+    policy = MODELS[name].get("policy", {}).items()
+    overrides = [f"--policy.{key}={'null' if value is None else value}" for key, value in policy]
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
          f"--eval.batch_size={EVAL_BATCH}", f"--seed={seed}", "--policy.device=cpu", f"--output_dir={out}",
@@ -366,7 +374,8 @@ def render_first_success(work: Path, name: str, task: str) -> None:
 
     The same seeds in the same batch give the same episodes: the simulator is deterministic and the
     policy's sampling noise is drawn per batch from `inference_seed`, so a batch of one would not do.
-    The rerun's own outcomes label its videos, so a rerun that diverged is shown as what it did."""
+    Without an `inference_seed` (`fresh_noise`) the rerun draws other noise; either way its own
+    outcomes label its videos, so a rerun that diverged is shown as what it did."""
     out = work / f"{name}_eval_rendered"
     if (out / "eval_info.json").is_file():
         return
