@@ -210,6 +210,21 @@ def test_action_noise_scale_narrows_the_chunks_and_zero_is_deterministic(stage1_
     torch.testing.assert_close(joint, none[0], atol=1e-4, rtol=0)
 
 
+def test_a_fixed_inference_seed_repeats_the_chunk_and_none_draws_fresh_noise(stage1_dir):
+    """With FastWAM's fixed `inference_seed` the same observation gives the same chunk at every
+    call; `inference_seed=None` (`--policy.inference_seed=null`) draws new noise for each chunk."""
+    policy = _stage2(stage1_dir)
+    batch = live_batch()
+    assert policy.config.inference_seed is not None
+    torch.manual_seed(0)
+    first, second = policy.predict_action_chunk(batch), policy.predict_action_chunk(batch)
+    torch.testing.assert_close(first, second, atol=0, rtol=0)
+    policy.config.inference_seed = None
+    fresh = policy.predict_action_chunk(batch)
+    assert (fresh - policy.predict_action_chunk(batch)).abs().max() > 1e-3
+    assert (fresh - first).abs().max() > 1e-3
+
+
 def test_actions_are_causal_in_current_frame_state_and_task(stage1_dir):
     policy = _stage2(stage1_dir)
     perturb_paths(policy)
