@@ -344,7 +344,6 @@ def perturbed(perturbation: str) -> list[str]:
 
 
 EVAL_BATCH = 2
-RENDERED_EPISODES = 10  # lerobot-eval renders the first 10 episodes of a run
 
 
 def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, task: str, perturbation: str) -> None:
@@ -380,9 +379,11 @@ def render_first_success(work: Path, name: str, task: str) -> None:
     if (out / "eval_info.json").is_file():
         return
     info = json.loads((eval_folder(work, name) / "eval_info.json").read_text())
-    successes = [success for group in info["per_task"] for success in group["metrics"]["successes"]]
+    metrics = [group["metrics"] for group in info["per_task"]]
+    successes = [success for group in metrics for success in group["successes"]]
+    rendered = sum(len(group.get("video_paths", [])) for group in metrics)  # lerobot-eval renders the first 10
     first = next((index for index, success in enumerate(successes) if success), None)
-    if first is None or first < RENDERED_EPISODES:
+    if first is None or first < rendered:
         return
     start = first - first % EVAL_BATCH
     lerobot_eval(work, name, out, EVAL_BATCH, EVAL_SEED + start, task, "none")
