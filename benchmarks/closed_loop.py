@@ -36,9 +36,11 @@ just after docking, where the expert's arm makes up for the push; `pushed_no_pau
 without the expert's pauses (`record --no-pauses`).
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
-(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4 actions
-(`--policy.n_action_steps=4`, `decowam_stage1_replan4`) or fresh sampling noise for every chunk
-(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`), without training. Each set of
+(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4 or 24 actions
+(`--policy.n_action_steps=4`, `decowam_stage1_replan4`; `replan24`) or only after the whole chunk
+(`--policy.n_action_steps=48`, `open_loop`), or fresh sampling noise for every chunk
+(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`), without training; the control's
+and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
 recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
 field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
@@ -52,11 +54,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import shutil
 import statistics
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -66,6 +70,7 @@ REPO_ID = "local/armdog_sim_bench"
 TRAIN_SEED = 100
 VAL_SEEDS = (200, 4)
 EVAL_SEED = 1000
+DEMOS = 80  # training demonstrations recorded by default
 
 # The CPU recipe (see BENCHMARKS.md): each camera at 64x64, replanning every 8 actions (0.53 s).
 # `--set FIELD=VALUE` changes a field for every DECOWAM run and its latent cache.
@@ -119,12 +124,16 @@ DEMONSTRATIONS = {
 
 
 # Inference settings a trained DECOWAM is evaluated with again: deterministic sampling from the mean
-# noise, replanning every 4 actions (0.27 s) instead of 8, and fresh noise for every chunk. With
-# FastWAM's fixed `inference_seed` every chunk starts from the same noise, so a policy whose
-# observation stops changing repeats the same chunk.
+# noise, replanning every 4 actions (0.27 s), 24 (1.6 s) or 48 (the whole 3.2 s chunk) instead of 8,
+# and fresh noise for every chunk. With FastWAM's fixed `inference_seed` every chunk starts from the
+# same noise, so a policy whose observation stops changing repeats the same chunk. A policy unsure
+# when the next phase starts predicts it a little later in every chunk; replanning often then never
+# reaches it, and executing more of each chunk commits to it.
 SAMPLING_VARIANTS = {
     "noise0": {"action_noise_scale": 0.0},
     "replan4": {"n_action_steps": 4},
+    "replan24": {"n_action_steps": 24},
+    "open_loop": {"n_action_steps": 48},
     "fresh_noise": {"inference_seed": None},
 }
 
@@ -162,7 +171,7 @@ def decowam_models(
         # settings, no training of their own (`evaluates`); not in any family `make bench` runs.
         **{
             f"{base}_{variant}": {"family": "decowam_sampling", "evaluates": base, "policy": policy}
-            for base in ("decowam_stage1", "decowam_stage2")
+            for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
             for variant, policy in SAMPLING_VARIANTS.items()
         },
     }
@@ -191,6 +200,20 @@ MODELS = {
 }  # fmt: skip
 
 
+def train_seed_ranges(demos: int) -> list[tuple[int, int]]:
+    """(first seed, count) of each run of `demos` training seeds from `TRAIN_SEED` on, which skip the
+    held-out split's seeds (`VAL_SEEDS`) and must stay below the evaluation's (`EVAL_SEED`)."""
+    start, count = VAL_SEEDS
+    before = min(demos, max(start - TRAIN_SEED, 0))
+    ranges = [(TRAIN_SEED, before)] if before else []
+    if demos > before:
+        ranges.append((start + count, demos - before))
+    last = ranges[-1][0] + ranges[-1][1] - 1
+    if last >= EVAL_SEED:
+        raise SystemExit(f"--demos {demos} would record seeds up to {last}, into the evaluation's from {EVAL_SEED}.")
+    return ranges
+
+
 def record(work: Path, variant: str, demos: int, options: list[str], data: Path | None = None) -> Path:
     """The converted demonstrations in `work/data`, recorded unless there; `data`, a dataset this
     benchmark recorded for another work folder, is used instead where given."""
@@ -203,7 +226,15 @@ def record(work: Path, variant: str, demos: int, options: list[str], data: Path 
         return data
     raw = work / "raw"
     python = [sys.executable, "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(raw), "--variant", variant]
-    run([*python, "--episodes", str(demos), "--seed", str(TRAIN_SEED), *options], work / "record_train.log")
+    # Each range of seeds is one recording process; more than one run side by side, one a core.
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        recordings = [
+            pool.submit(run, [*python, "--episodes", str(count), "--seed", str(start), *options],
+                        work / ("record_train.log" if i == 0 else f"record_train_{i}.log"))
+            for i, (start, count) in enumerate(train_seed_ranges(demos))
+        ]  # fmt: skip
+        for recording in recordings:
+            recording.result()
     # The held-out split is unperturbed, but shows the same expert: without pauses where the demonstrations are.
     expert = [option for option in options if option == "--no-pauses"]
     run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val", *expert],
@@ -650,11 +681,19 @@ def recipe_field(text: str) -> tuple[str, str]:
 
 
 def recipe_label(
-    demonstrations: str, schedule: str, fields: dict[str, str], stage1: int, stage2: int, fit_vae: int = 0
+    demonstrations: str,
+    schedule: str,
+    fields: dict[str, str],
+    stage1: int,
+    stage2: int,
+    fit_vae: int = 0,
+    demos: int = DEMOS,
 ) -> str:
     """The name of a run's work folder and section: its demonstrations, then what it changes of the
-    recipe (`pushed_cosine`, `pushed_s1-15000`, `pushed_image_size-96x256`, `pushed_fitvae-500`)."""
+    recipe (`pushed_cosine`, `pushed_demos-240`, `pushed_s1-15000`, `pushed_image_size-96x256`,
+    `pushed_fitvae-500`)."""
     parts = [demonstrations] + ([schedule] if schedule != "constant" else [])
+    parts += [f"demos-{demos}"] if demos != DEMOS else []
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
     parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []
     parts += [f"fitvae-{fit_vae}"] if fit_vae else []
@@ -683,7 +722,7 @@ def main() -> None:
         "--schedule", choices=SCHEDULES, default="constant", help="DECOWAM's learning rate (see decowam_models)"
     )
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
-    parser.add_argument("--demos", type=int, default=80, help="training demonstrations to record")
+    parser.add_argument("--demos", type=int, default=DEMOS, help="training demonstrations to record")
     parser.add_argument(
         "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY, PUSHED and DOCK_ERROR"
     )
@@ -719,8 +758,9 @@ def main() -> None:
         spec = MODELS[peer]
         spec["args"] = [*(arg for arg in spec["args"] if not arg.startswith("--steps=")), f"--steps={steps}"]
     label = recipe_label(
-        args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps, args.fit_vae
-    )
+        args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps, args.fit_vae,
+        args.demos,
+    )  # fmt: skip
     section, _ = run_label(args.task, label)
     # Every command runs from the repository root, so paths given relative to the caller's folder are resolved here.
     args.work = args.work.resolve() if args.work else REPO / "outputs" / "bench" / section.replace(":", "_")

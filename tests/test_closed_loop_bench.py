@@ -1,0 +1,53 @@
+"""The closed-loop benchmark's bookkeeping: which seeds it records and how it names a run."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "closed_loop.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("closed_loop_bench", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def seeds(ranges: list[tuple[int, int]]) -> list[int]:
+    return [seed for start, count in ranges for seed in range(start, start + count)]
+
+
+def test_training_seeds_skip_the_held_out_split_and_keep_the_first_80(bench):
+    start, count = bench.VAL_SEEDS
+    held_out = set(range(start, start + count))
+    assert seeds(bench.train_seed_ranges(80)) == list(range(bench.TRAIN_SEED, bench.TRAIN_SEED + 80))
+    recorded = seeds(bench.train_seed_ranges(240))
+    assert len(recorded) == len(set(recorded)) == 240
+    assert not held_out & set(recorded)
+    assert recorded[:80] == seeds(bench.train_seed_ranges(80))  # a larger set extends the smaller one
+    assert max(recorded) < bench.EVAL_SEED
+    with pytest.raises(SystemExit, match="into the evaluation's"):
+        bench.train_seed_ranges(bench.EVAL_SEED)
+
+
+def test_a_run_is_named_by_what_it_changes_of_the_recipe(bench):
+    steps = bench.STAGE1_STEPS, bench.STAGE2_STEPS
+    assert bench.recipe_label("pushed", "constant", {}, *steps) == "pushed"
+    assert bench.recipe_label("pushed", "constant", {}, *steps, demos=240) == "pushed_demos-240"
+    label = bench.recipe_label("pushed", "cosine", {"image_size": "[96,256]", "base_indices": "[]"}, 15000, 9000, 500)
+    assert label == "pushed_cosine_s1-15000_s2-9000_fitvae-500_image_size-96x256_base_indices-none"
+
+
+def test_every_sampling_variant_names_a_trained_checkpoint(bench):
+    variants = {name: spec for name, spec in bench.MODELS.items() if spec["family"] == "decowam_sampling"}
+    assert "decowam_stage1_control_open_loop" in variants
+    assert variants["decowam_stage1_control_open_loop"]["policy"] == {"n_action_steps": 48}
+    assert all(spec["evaluates"] in bench.MODELS and "evaluates" not in bench.MODELS[spec["evaluates"]]
+               for spec in variants.values())  # fmt: skip
