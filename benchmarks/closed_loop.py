@@ -2,12 +2,13 @@
 
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
-        [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked|pushed_no_pauses]
+        [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked|pushed_no_pauses|
+         pushed_coordinated]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
         [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS]
 
-1. records expert demonstrations of `--task` (`--demos` training seeds from 100, held-out
+1. records expert demonstrations of `--task` (`--demos` training seeds from 100 around the held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
 2. trains every model with `lerobot-train` (`MODELS`: DECOWAM Stage 1 for N steps, Stage 1 resumed
    to N+M steps as the control for the extra training, Stage 2 from the N-step checkpoint for M
@@ -33,11 +34,12 @@ docking pose, and the expert drives back; `dock_error` has the expert dock off i
 in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both;
 `pushed_docked` pushes every base once, half on the way to the dock as `pushed` does and half
 just after docking, where the expert's arm makes up for the push; `pushed_no_pauses` is `pushed`
-without the expert's pauses (`record --no-pauses`).
+without the expert's pauses (`record --no-pauses`), and `pushed_coordinated` that with the arm
+descending while the base docks (`record --reach-within 0.03`).
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
-(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4 or 24 actions
-(`--policy.n_action_steps=4`, `decowam_stage1_replan4`; `replan24`) or only after the whole chunk
+(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4, 16 or 24 actions
+(`--policy.n_action_steps=4`, `decowam_stage1_replan4`; `replan16`, `replan24`) or only after the whole chunk
 (`--policy.n_action_steps=48`, `open_loop`), or fresh sampling noise for every chunk
 (`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`), without training; the control's
 and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). Each set of
@@ -112,6 +114,10 @@ DOCK_ERROR = ["--dock-error", "ahead=0.02,side=0.03,yaw=0.04,fraction=0.5"]
 # the arm descends at once, and the gripper lifts as soon as it has closed. A policy that sees one
 # frame cannot tell how long a pause has lasted; the models stalled where the expert pauses.
 PUSHED_NO_PAUSES = [*PUSHED, "--no-pauses"]
+# The same with the arm descending while the base docks (`record --reach-within 0.03`). Without it the
+# expert hovers over the cube while its base creeps the last 3 cm (about 0.7 s), and the no-pause
+# models docked and then hovered: one frame does not show whether the base has docked.
+PUSHED_COORDINATED = [*PUSHED_NO_PAUSES, "--reach-within", "0.03"]
 DEMONSTRATIONS = {
     "clean": [],
     "recovery": RECOVERY,
@@ -120,11 +126,25 @@ DEMONSTRATIONS = {
     "pushed_dock_error": [*PUSHED, *DOCK_ERROR],
     "pushed_docked": PUSHED_TWICE,
     "pushed_no_pauses": PUSHED_NO_PAUSES,
+    "pushed_coordinated": PUSHED_COORDINATED,
 }
+# The options that change the expert itself, with their number of values: the held-out split is
+# recorded with them too, unperturbed.
+EXPERT_OPTIONS = {"--no-pauses": 0, "--reach-within": 1}
+
+
+def expert_options(options: list[str]) -> list[str]:
+    """The expert's own options of `options` (`EXPERT_OPTIONS`), with their values."""
+    kept, i = [], 0
+    while i < len(options):
+        width = EXPERT_OPTIONS.get(options[i])
+        kept += options[i : i + 1 + width] if width is not None else []
+        i += 1 + (width or 0)
+    return kept
 
 
 # Inference settings a trained DECOWAM is evaluated with again: deterministic sampling from the mean
-# noise, replanning every 4 actions (0.27 s), 24 (1.6 s) or 48 (the whole 3.2 s chunk) instead of 8,
+# noise, replanning every 4 actions (0.27 s), 16, 24 or 48 (the whole 3.2 s chunk) instead of 8,
 # and fresh noise for every chunk. With FastWAM's fixed `inference_seed` every chunk starts from the
 # same noise, so a policy whose observation stops changing repeats the same chunk. A policy unsure
 # when the next phase starts predicts it a little later in every chunk; replanning often then never
@@ -132,6 +152,7 @@ DEMONSTRATIONS = {
 SAMPLING_VARIANTS = {
     "noise0": {"action_noise_scale": 0.0},
     "replan4": {"n_action_steps": 4},
+    "replan16": {"n_action_steps": 16},
     "replan24": {"n_action_steps": 24},
     "open_loop": {"n_action_steps": 48},
     "fresh_noise": {"inference_seed": None},
@@ -236,7 +257,7 @@ def record(work: Path, variant: str, demos: int, options: list[str], data: Path 
         for recording in recordings:
             recording.result()
     # The held-out split is unperturbed, but shows the same expert: without pauses where the demonstrations are.
-    expert = [option for option in options if option == "--no-pauses"]
+    expert = expert_options(options)
     run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val", *expert],
         work / "record_val.log")  # fmt: skip
     splits = work / "splits.yaml"

@@ -51,3 +51,9 @@ def test_every_sampling_variant_names_a_trained_checkpoint(bench):
     assert variants["decowam_stage1_control_open_loop"]["policy"] == {"n_action_steps": 48}
     assert all(spec["evaluates"] in bench.MODELS and "evaluates" not in bench.MODELS[spec["evaluates"]]
                for spec in variants.values())  # fmt: skip
+
+
+def test_the_held_out_split_gets_the_experts_own_options_and_none_of_its_perturbations(bench):
+    options = bench.DEMONSTRATIONS["pushed_coordinated"]
+    assert bench.expert_options(options) == ["--no-pauses", "--reach-within", "0.03"]
+    assert bench.expert_options(bench.DEMONSTRATIONS["pushed"]) == []

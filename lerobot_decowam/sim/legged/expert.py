@@ -11,6 +11,11 @@ on the pose error with an acceleration limit.
 waits before and after closing, around the release and at the end): each motion then follows the
 one before at once, so no image of a demonstration is followed by a wait of a length it does not show.
 
+`reach_within` (m) starts the descent when the base is that close to its docking pose, while it
+finishes docking: the arm's goal is solved from the base pose at every step, so the TCP meets the
+grasp wherever the base is. The base then never stands still with the arm at the hover, a state
+that one frame cannot tell from the last moments of the approach.
+
 The expert replans from the true state: the base controller closes the loop on the base pose
 throughout, and when the cube is not held after the lift, slips out during the carry, or is
 not on the target after the release (a push or a knock), it opens the gripper, raises the arm
@@ -32,6 +37,7 @@ HOVER = 0.10  # TCP height above the grasp height before descending (m)
 GRASP_HEIGHT = 0.05  # TCP above the table top at the grasp: the fixed jaw's tip then clears the table by ~4 mm
 LIFT = 0.10  # how far the cube is lifted before transport (m)
 PREDOCK = 0.2  # the base squares up this far behind the docking pose before driving in (m)
+DESCENT = 0.8  # seconds from the hover to the grasp
 GAIN, YAW_GAIN = 2.0, 2.0  # base proportional gains (1/s)
 MAX_SPEED, MAX_YAW_RATE = 0.5, 0.8  # m/s, rad/s
 MAX_ACCEL, MAX_YAW_ACCEL = 1.0, 2.0  # m/s^2, rad/s^2
@@ -62,9 +68,12 @@ def down_rotation(yaw: float) -> np.ndarray:
 class Expert:
     """Scripted demonstrator: iterate `commands()` right after `task.reset_episode`, one command per control step."""
 
-    def __init__(self, task: LeggedPickPlace, pauses: bool = True):
+    def __init__(self, task: LeggedPickPlace, pauses: bool = True, reach_within: float | None = None):
+        if reach_within is not None and reach_within <= 0:
+            raise ValueError(f"reach_within is the base's distance to its dock in metres, > 0; got {reach_within}.")
         self.task = task
         self.pauses = pauses
+        self.reach_within = reach_within
         model = task.sim.model._model
         self.ik = ArmIK(model, TCP_SITE, task.arm_qpos_addr, task.arm_dof_addr, task.arm_joint_range)
         self.ik_error = 0.0  # largest IK residual of the episode, for diagnostics
@@ -143,15 +152,33 @@ class Expert:
         timeout: float = 8.0,
         max_speed: float = MAX_SPEED,
         max_accel: float = MAX_ACCEL,
+        still: bool = True,
+        hold: tuple[np.ndarray, float] | None = None,
     ) -> Iterator[np.ndarray]:
-        """Drive the base to `goal` until within `tolerance` (m and rad) and nearly still."""
+        """Drive the base to `goal` until within `tolerance` (m and rad) and, if `still`, nearly still.
+
+        `hold` (TCP position, yaw) keeps the TCP there while the base moves, solved at every step.
+        """
         for _ in range(round(timeout * CONTROL_HZ)):
             pose = self.task.base_pose_xy_yaw()
             error = max(np.linalg.norm(goal[:2] - pose[:2]), abs(wrap(goal[2] - pose[2])))
-            if error < tolerance and np.abs(self.task.base_velocity()).max() < 0.02:
+            if error < tolerance and (not still or np.abs(self.task.base_velocity()).max() < 0.02):
                 return
+            if hold is not None:
+                self._arm = self._solve(*hold)
             self._base_command(goal, max_speed, max_accel)
             yield self._command()
+
+    def _descend_while_docking(self, grasp: np.ndarray, yaw: float, dock: np.ndarray) -> Iterator[np.ndarray]:
+        """Lower the TCP to `grasp` over `DESCENT` seconds while the base drives on to `dock`; the arm's
+        goal is solved from the base pose at every step, then held there until the base has docked."""
+        n = round(DESCENT * CONTROL_HZ)
+        arm0 = self._arm.copy()
+        for k in range(1, n + 1):
+            self._arm = arm0 + smoothstep(k / n) * (self._solve(grasp, yaw) - arm0)
+            self._base_command(dock)
+            yield self._command()
+        yield from self._drive(dock, hold=(grasp, yaw))
 
     def _solve(self, tcp: np.ndarray, yaw: float, base: np.ndarray | None = None) -> np.ndarray:
         """Arm joints putting the TCP at `tcp` pointing down; `base` overrides the base pose (x, y, yaw)."""
@@ -190,13 +217,19 @@ class Expert:
         ready = self._solve(hover, yaw, base=dock)
         yield from self._segment(1.5, arm=ready, base=predock)
         yield from self._drive(predock, tolerance=0.03)
-        yield from self._drive(dock)
+        if self.reach_within is None:
+            yield from self._drive(dock)
+        else:
+            yield from self._drive(dock, tolerance=self.reach_within, still=False)
 
         cube = task.cube_pose()[:3]  # the true pose now; the plan is where it was
         grasp = np.array([cube[0], cube[1], TABLE_TOP + GRASP_HEIGHT])
-        if self.pauses:  # the arm is at the hover already, up to the base's docking error: a pause
-            yield from self._segment(0.8, arm=self._solve(grasp + [0.0, 0.0, HOVER], yaw))
-        yield from self._segment(0.8, arm=self._solve(grasp, yaw))
+        if self.reach_within is not None:
+            yield from self._descend_while_docking(grasp, yaw, dock)
+        else:
+            if self.pauses:  # the arm is at the hover already, up to the base's docking error: a pause
+                yield from self._segment(0.8, arm=self._solve(grasp + [0.0, 0.0, HOVER], yaw))
+            yield from self._segment(DESCENT, arm=self._solve(grasp, yaw))
         yield from self._segment(0.2)
         yield from self._segment(0.4, grip=0.0)
         yield from self._segment(0.4)

@@ -5,7 +5,7 @@
         [--command-noise arm=RAD,base=M_PER_S,correlation_s=S]
         [--perturbation kind=cube,stage=grasp,delay_s=S,distance=M [--perturbation ...] --perturbed-fraction F]
         [--native-rates [arm_hz=200,gripper_hz=100,base_hz=50,camera_hz=30,base_command_hz=5,jitter_s=0.001]]
-        [--dock-error ahead=M,side=M,yaw=RAD,fraction=F] [--no-pauses]
+        [--dock-error ahead=M,side=M,yaw=RAD,fraction=F] [--no-pauses] [--reach-within M]
 
 Episode i uses seed S + i and is written to `<raw-root>/<task-folder>/seed_<S+i>.hdf5`. The
 control rate is 30 Hz: twice the 15 Hz the converter resamples to and the policy acts at, so
@@ -24,6 +24,9 @@ fail; the exit status then stays 0 and the summary counts the successes.
 
 `--no-pauses` records the expert without its still segments (`expert.Expert`'s `pauses`): a
 policy that sees one frame cannot tell how long a pause has lasted, so it cannot tell when to end it.
+`--reach-within M` has the arm start its descent when the base is M metres from its docking pose,
+while the base finishes docking (`expert.Expert`'s `reach_within`): whole-body motion in place of
+a hover while the base creeps the last centimetres.
 
 `--native-rates` samples every stream at the robot's own rate with clock jitter (`native_rates`)
 and holds base commands between their updates; each episode's summary reports how far the
@@ -127,6 +130,7 @@ def record_episodes(
     rates: NativeRates | None = None,
     dock_error: DockError | None = None,
     pauses: bool = True,
+    reach_within: float | None = None,
 ) -> list[dict]:
     """Record `episodes` expert episodes; one summary per episode (path, seed, success, steps, stages, seconds).
 
@@ -139,7 +143,7 @@ def record_episodes(
     One of `perturbations` (`chosen_perturbation`) applies to each episode `perturbed(seed,
     perturbed_fraction)` selects, and its summary names it; `dock_error` applies to those its own
     seeded draw selects, whose summaries give the `dock_offset`. `pauses=False` drops the expert's
-    still segments.
+    still segments; `reach_within` starts the descent that far from the dock.
     """
     from .conversion_check import alignment_errors
     from .expert import Expert
@@ -153,7 +157,7 @@ def record_episodes(
         raise ValueError(f"--camera-hz must divide the control rate {CONTROL_HZ}, got {camera_hz}.")
     folder = task_folder or f"sim_pick_place_{variant}"
     task = LeggedPickPlace(variant, camera_size=camera_size)
-    expert = Expert(task, pauses)
+    expert = Expert(task, pauses, reach_within)
     summaries = []
     monitor = EpisodeMonitor(MeasureOptions(), CONTROL_HZ)
     try:
@@ -240,9 +244,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--no-pauses", dest="pauses", action="store_false", help="the expert without its still segments"
     )
+    parser.add_argument(
+        "--reach-within", type=float, default=None, metavar="M",
+        help="the arm starts its descent when the base is M metres from its docking pose (default: once docked)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}.")
+    if args.reach_within is not None and args.reach_within <= 0:
+        parser.error(f"--reach-within is the base's distance to its dock in metres, > 0; got {args.reach_within}.")
     if not 0.0 <= args.perturbed_fraction <= 1.0:
         parser.error(f"--perturbed-fraction must lie in [0, 1], got {args.perturbed_fraction}.")
     summaries = record_episodes(
@@ -260,6 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         args.native_rates,
         args.dock_error,
         args.pauses,
+        args.reach_within,
     )
     successes = sum(s["success"] for s in summaries)
     print(json.dumps({"episodes": summaries, "successes": successes}, indent=1))
