@@ -684,10 +684,11 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
             lines += ["First closure of the gripper (its centre seen from the cube; medians):", "", *closed, ""]
     progress = publish(work / "stage_progress.png", f"{prefix}_stage_progress.png")
     lines += [f"![stage progress]({FIGURES_LINK}/{progress.name})", ""]
+    shown: set[str] = set()  # a sampling variant replays its model's checkpoint: the same curves, shown once
     for name in names:
         curve = work / f"{name}_curves.png"
-        if curve.is_file():
-            published = publish(curve, f"{prefix}_{curve.name}")
+        if curve.is_file() and (published := publish(curve, f"{prefix}_{curve.name}")).name not in shown:
+            shown.add(published.name)
             lines.append(f"![{name} learning curves]({FIGURES_LINK}/{published.name})")
     lines.append("")
     replace_section(REPO / "BENCHMARKS.md", *markers(section), lines)
