@@ -224,6 +224,8 @@ MODELS = {
 def train_seed_ranges(demos: int) -> list[tuple[int, int]]:
     """(first seed, count) of each run of `demos` training seeds from `TRAIN_SEED` on, which skip the
     held-out split's seeds (`VAL_SEEDS`) and must stay below the evaluation's (`EVAL_SEED`)."""
+    if demos < 1:
+        raise SystemExit(f"--demos must be at least 1, got {demos}.")
     start, count = VAL_SEEDS
     before = min(demos, max(start - TRAIN_SEED, 0))
     ranges = [(TRAIN_SEED, before)] if before else []

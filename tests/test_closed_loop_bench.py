@@ -35,6 +35,8 @@ def test_training_seeds_skip_the_held_out_split_and_keep_the_first_80(bench):
     assert max(recorded) < bench.EVAL_SEED
     with pytest.raises(SystemExit, match="into the evaluation's"):
         bench.train_seed_ranges(bench.EVAL_SEED)
+    with pytest.raises(SystemExit, match="--demos must be at least 1, got 0."):
+        bench.train_seed_ranges(0)
 
 
 def test_a_run_is_named_by_what_it_changes_of_the_recipe(bench):
