@@ -14,7 +14,9 @@ SEED = 101
 # after closing (0.2 s, 0.4 s), after placing and after opening (0.2 s, 0.3 s) and at the end (0.3 s).
 PAUSE_STEPS = round((0.8 + 0.2 + 0.4 + 0.2 + 0.3 + 0.3) * 30)
 
-EPISODES = f"""
+# The prelude of a subprocess script: `commanded(expert, seed)` runs one episode and returns whether it
+# succeeded and every command the expert gave, `[steps, 14]`.
+EXPERT_COMMANDS = """
 import json
 import numpy as np
 from lerobot_decowam.sim.legged import interface
@@ -22,16 +24,24 @@ from lerobot_decowam.sim.legged.expert import Expert
 from lerobot_decowam.sim.legged.rollout import record_rollout
 from lerobot_decowam.sim.legged.task import LeggedPickPlace
 
-task = LeggedPickPlace("short", camera_size=None)
-out = {{}}
-for pauses in (True, False):
-    expert, commands = Expert(task, pauses), []
+def commanded(expert, seed):
+    commands = []
     def kept(stream):
         for command in stream:
             commands.append(command.copy())
             yield command
-    _, success = record_rollout(task, {SEED}, kept(expert.commands()))
-    a = np.array(commands)
+    _, success = record_rollout(expert.task, seed, kept(expert.commands()))
+    return success, np.array(commands)
+"""
+
+EPISODES = (
+    EXPERT_COMMANDS
+    + f"""
+task = LeggedPickPlace("short", camera_size=None)
+out = {{}}
+for pauses in (True, False):
+    expert = Expert(task, pauses)
+    success, a = commanded(expert, {SEED})
     closed = int(np.argmax(a[:, interface.GRIPPER] < 0.01))  # the first step the gripper is commanded shut
     arm = a[:, interface.ARM]
     # Steps from that one to the first arm motion after it: the lift.
@@ -41,6 +51,7 @@ for pauses in (True, False):
 task.close()
 print(json.dumps(out))
 """
+)
 
 
 def test_without_pauses_the_expert_still_succeeds_and_only_its_pauses_are_gone(tmp_path):

@@ -9,29 +9,20 @@ import json
 import subprocess
 import sys
 
+from .test_expert_pauses import EXPERT_COMMANDS
 from .test_legged import ENV, python
 
 SEED = 101
 DESCENT_STEPS = round(0.8 * 30)  # `expert.DESCENT` at the 30 Hz control rate
 
-EPISODES = f"""
-import json
-import numpy as np
-from lerobot_decowam.sim.legged import interface
-from lerobot_decowam.sim.legged.expert import Expert
-from lerobot_decowam.sim.legged.rollout import record_rollout
-from lerobot_decowam.sim.legged.task import LeggedPickPlace
-
+EPISODES = (
+    EXPERT_COMMANDS
+    + f"""
 task = LeggedPickPlace("short", camera_size=None)
 out = {{}}
 for reach_within in (None, 0.03):
-    expert, commands = Expert(task, pauses=False, reach_within=reach_within), []
-    def kept(stream):
-        for command in stream:
-            commands.append(command.copy())
-            yield command
-    _, success = record_rollout(task, {SEED}, kept(expert.commands()))
-    a = np.array(commands)
+    expert = Expert(task, pauses=False, reach_within=reach_within)
+    success, a = commanded(expert, {SEED})
     closed = int(np.argmax(a[:, interface.GRIPPER] < 0.01))  # the first step the gripper is commanded shut
     arm, base = a[:, interface.ARM], a[:, interface.BASE]
     # The descent: the steps in the 2 s before the closure at which the arm's command moves.
@@ -43,6 +34,7 @@ for reach_within in (None, 0.03):
 task.close()
 print(json.dumps(out))
 """
+)
 
 
 def test_the_expert_descends_while_the_base_docks_and_still_succeeds(tmp_path):
