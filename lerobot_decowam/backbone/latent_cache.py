@@ -45,9 +45,15 @@ def dataset_fingerprint(root: str | Path) -> str:
 
 
 def cache_key(config, dataset_root: str | Path) -> dict:
-    """Everything the cached latents depend on, as JSON-friendly values."""
+    """Everything the cached latents depend on, as JSON-friendly values.
+
+    A pretrained VAE is named by the hash of its weights once the policy has pinned it, so a copy
+    of the same fitted VAE in another folder reuses the cache, and one refitted in place does not.
+    """
+    pinned = config.vae_sha256 is not None
+    source = config.vae_model_id if config.vae_kind == "pretrained" and not pinned else None
     return {
-        "vae": [config.vae_kind, config.vae_model_id if config.vae_kind == "pretrained" else None, config.vae_sha256],
+        "vae": [config.vae_kind, source, config.vae_sha256],
         "image_size": list(config.image_size),
         "cameras": sorted(config.image_features),
         "frames": config.model_video_frames,

@@ -94,3 +94,23 @@ def test_a_matching_cache_is_reused_and_keeps_its_build_time(cache):
     assert path.stat().st_mtime_ns == stamp  # not encoded again
     assert build_latent_cache(policy, root, REPO_ID, batch_size=16, rebuild=True) == path
     assert path.stat().st_mtime_ns != stamp
+
+
+def test_a_fitted_vae_keys_the_cache_by_its_weights_not_its_folder(cache, tmp_path):
+    from lerobot_decowam.backbone.frozen_parts import build_tiny_vae
+    from lerobot_decowam.backbone.latent_cache import cache_key
+
+    root, meta, _, _ = cache
+    vae = build_tiny_vae(torch.float32, "cpu").vae
+    for folder in ("fitted", "copied"):
+        vae.save_pretrained(tmp_path / folder / "vae")
+
+    def key(folder: str) -> dict:
+        config = tiny_config(vae_kind="pretrained", vae_model_id=str(tmp_path / folder))
+        return cache_key(make_policy(config, ds_meta=meta).config, root)
+
+    assert key("fitted") == key("copied")
+    with torch.no_grad():
+        next(vae.parameters()).add_(0.01)
+    vae.save_pretrained(tmp_path / "copied" / "vae")  # refitted in place
+    assert key("fitted")["vae"] != key("copied")["vae"]
