@@ -513,7 +513,7 @@ START_CHANNELS = ("base_vx", "base_vy", "base_wz")  # the table's start-gain col
 def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
     """Held-out replay A-MSE of every saved checkpoint of `name`, against total training steps.
 
-    `a_mse` scores the whole predicted chunk (48 actions for DECOWAM and ACT, 8 for Diffusion
+    `a_mse` scores the whole predicted chunk (48 actions for DECOWAM and ACT at the recipe, 8 for Diffusion
     Policy, which returns only those it executes), `a_mse_executed` the first `EXECUTED` actions,
     which every model predicts and executes; both with the mean-action baseline of the same
     steps. A Stage-2 model counts its backbone's steps too, so every model shares one step axis.
@@ -600,8 +600,8 @@ def plot_curves(work: Path, name: str, curve: dict) -> None:
     plot_learning_curves(
         curve["steps"],
         {
-            "held-out A-MSE, 48 actions": curve["a_mse"],
-            "mean action, 48 actions": curve["a_mse_mean_action"],
+            "held-out A-MSE, whole chunk": curve["a_mse"],
+            "mean action, whole chunk": curve["a_mse_mean_action"],
             f"held-out A-MSE, first {EXECUTED} actions": curve["a_mse_executed"],
             f"mean action, first {EXECUTED} actions": curve["a_mse_executed_mean_action"],
         },
