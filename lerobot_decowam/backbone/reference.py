@@ -109,6 +109,8 @@ def check_architecture(backbone_config: dict, config) -> None:
         return
     for name in FROZEN_PART_FIELDS:
         theirs, ours = backbone_config.get(name), getattr(config, name)
+        if name == "vae_model_id" and backbone_config.get("vae_sha256") is not None:
+            continue  # a pinned VAE may be a copy elsewhere: building it checks its weights against the hash
         if theirs != ours:
             raise ValueError(
                 f"Backbone was trained with {name}={theirs!r}, but this config has {ours!r}; "

@@ -135,3 +135,27 @@ def test_a_pretrained_vae_is_pinned_by_its_hash_through_both_stages(tmp_path):
     shutil.rmtree(vae_dir)
     with pytest.raises(FileNotFoundError, match="is not a local folder and could not be fetched from the Hub"):
         DecowamPolicy.from_pretrained(tmp_path / "stage2")
+
+
+def test_stage2_takes_a_copy_of_the_backbones_vae_and_refuses_other_weights(tmp_path):
+    from lerobot_decowam.modeling_decowam import DecowamPolicy
+
+    from .conftest import tiny_config
+
+    vae = build_tiny_vae(torch.float32, "cpu").vae
+    vae.save_pretrained(tmp_path / "fitted" / "vae")
+    DecowamPolicy(tiny_config(vae_kind="pretrained", vae_model_id=str(tmp_path / "fitted"))).save_pretrained(
+        tmp_path / "stage1"
+    )
+    shutil.copytree(tmp_path / "fitted", tmp_path / "copied")
+
+    def stage2(folder: str) -> DecowamPolicy:
+        vae_folder = {"vae_kind": "pretrained", "vae_model_id": str(tmp_path / folder)}
+        return DecowamPolicy(tiny_config(stage=2, backbone_path=str(tmp_path / "stage1"), **vae_folder))
+
+    assert stage2("copied").config.vae_sha256 == vae_weights_sha256(str(tmp_path / "fitted"))
+    with torch.no_grad():
+        next(vae.parameters()).add_(0.01)
+    vae.save_pretrained(tmp_path / "refitted" / "vae")
+    with pytest.raises(ValueError, match="VAE .* has sha256 .* but this model was trained on"):
+        stage2("refitted")
