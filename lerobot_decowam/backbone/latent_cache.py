@@ -20,11 +20,14 @@ from __future__ import annotations
 import hashlib
 import json
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import torch
 from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.feature_utils import get_delta_indices
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.datasets.video_utils import decode_video_frames
 from safetensors import safe_open
 from safetensors.torch import save_file
 from tqdm import tqdm
@@ -79,6 +82,39 @@ def build_seconds(path: str | Path) -> float | None:
     return None if seconds is None else float(seconds)
 
 
+def episode_clips(
+    dataset: LeRobotDataset, cameras: list[str], offsets: dict[str, list[int]], episode: int, batch_size: int
+) -> Iterator[tuple[torch.Tensor, dict[str, torch.Tensor]]]:
+    """Batches `(dataset indices [B], {camera: clips [B, F, 3, H, W], camera_is_pad: [B, F]})` of every
+    index of `episode`, each clip at the frame `offsets` of its index.
+
+    The clips and padding are those `dataset` gives with the same delta timestamps (clamped to the
+    episode, padded past its ends), but each frame of the episode is decoded once, not once per clip
+    that shows it: with 5-9 frames per clip, decoding is otherwise half of the cache's time.
+    """
+    meta = dataset.meta
+    record = meta.episodes[episode]
+    start, end = record["dataset_from_index"], record["dataset_to_index"]
+    timestamps = [float(t) for t in dataset.hf_dataset.select(range(start, end))["timestamp"]]
+    indices = torch.arange(start, end)
+    frames, query, padding = {}, {}, {}
+    for camera in cameras:
+        if camera in meta.video_keys:
+            shift = record[f"videos/{camera}/from_timestamp"]
+            path = dataset.root / meta.get_video_file_path(episode, camera)
+            times = [shift + t for t in timestamps]
+            frames[camera] = decode_video_frames(path, times, dataset.tolerance_s, "pyav")
+        else:  # stored as images: each row holds its decoded frame
+            frames[camera] = torch.stack([dataset.hf_dataset[i][camera] for i in range(start, end)])
+        wanted = indices[:, None] + torch.tensor(offsets[camera])[None]
+        query[camera] = wanted.clamp(start, end - 1) - start
+        padding[f"{camera}_is_pad"] = (wanted < start) | (wanted >= end)
+    for first in range(0, len(indices), batch_size):
+        rows = slice(first, first + batch_size)
+        clips = {camera: frames[camera][query[camera][rows]] for camera in cameras}
+        yield indices[rows], {**clips, **{key: value[rows] for key, value in padding.items()}}
+
+
 @torch.no_grad()
 def build_latent_cache(
     policy, dataset_root: str | Path, repo_id: str, batch_size: int = 8, rebuild: bool = False
@@ -97,15 +133,19 @@ def build_latent_cache(
         return path
     started = time.perf_counter()
     meta = LeRobotDatasetMetadata(repo_id, root=dataset_root)
-    dataset = LeRobotDataset(
-        repo_id, root=dataset_root, delta_timestamps=resolve_delta_timestamps(config, meta), video_backend="pyav"
-    )
-    latents, padding = [], []
-    loader = torch.utils.data.DataLoader(dataset, batch_size=batch_size, shuffle=False, num_workers=0)
-    for batch in tqdm(loader, desc="encode latents", unit="batch"):
-        video = camera_video(batch, config).to(device=policy.model.device, dtype=policy.model.torch_dtype)
-        latents.append(policy.model._encode_video_latents(video).float().cpu())
-        padding.append(future_frame_padding(batch, config))
+    dataset = LeRobotDataset(repo_id, root=dataset_root, video_backend="pyav")
+    offsets = get_delta_indices(resolve_delta_timestamps(config, meta), meta.fps)
+    cameras = sorted(config.image_features)
+    indices, latents, padding = [], [], []
+    for episode in tqdm(range(meta.total_episodes), desc="encode latents", unit="episode"):
+        for rows, batch in episode_clips(dataset, cameras, offsets, episode, batch_size):
+            video = camera_video(batch, config).to(device=policy.model.device, dtype=policy.model.torch_dtype)
+            latents.append(policy.model._encode_video_latents(video).float().cpu())
+            padding.append(future_frame_padding(batch, config))
+            indices.append(rows)
+    # `LatentCache.lookup` reads row i as dataset index i.
+    if not torch.equal(torch.cat(indices), torch.arange(meta.total_frames)):
+        raise ValueError(f"Dataset {dataset_root}'s episodes do not cover indices 0-{meta.total_frames - 1} in order.")
     path.parent.mkdir(parents=True, exist_ok=True)
     tensors = {"latents": torch.cat(latents).contiguous(), "image_is_pad": torch.cat(padding).contiguous()}
     seconds = f"{time.perf_counter() - started:.0f}"

@@ -8,14 +8,17 @@ import shutil
 import pytest
 import torch
 from lerobot.datasets.factory import resolve_delta_timestamps
+from lerobot.datasets.feature_utils import get_delta_indices
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 
-from lerobot_decowam.backbone.latent_cache import LatentCache, build_latent_cache, build_seconds
+from lerobot_decowam.backbone.latent_cache import LatentCache, build_latent_cache, build_seconds, episode_clips
+from lerobot_decowam.cameras import camera_video
 from lerobot_decowam.evaluation.replay import collate_items
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 from .conftest import tiny_config
+from .toy_dataset import make_toy_dataset
 
 REPO_ID = "local/toy"
 
@@ -54,7 +57,34 @@ def test_cached_latents_give_the_loss_of_encoding_the_decoded_clip(cache):
     assert losses[0] == pytest.approx(losses[1], rel=1e-4)
     latents, padding = LatentCache(path, cached.config).lookup(torch.tensor(indices))
     assert latents.shape == (4, 48, 3, 4, 4) and padding.shape == (4, 9)
+    with torch.no_grad():  # the rows are the latents of each index's own clip
+        encoded = policy.model._encode_video_latents(camera_video(_batch(full, indices), policy.config))
+    torch.testing.assert_close(latents, encoded.float(), rtol=1e-4, atol=1e-5)
     assert not padding[0].any() and padding[2, -1] and not padding[2, 0]
+
+
+@pytest.mark.parametrize("stored", ["video", "image"])
+def test_episode_clips_are_the_datasets_clips_each_frame_decoded_once(stored, tmp_path):
+    root = make_toy_dataset(tmp_path / "toy", episodes=2, frames=20, camera=stored)
+    meta = LeRobotDatasetMetadata(REPO_ID, root=root)
+    config = tiny_config()
+    config.set_dataset_feature_metadata(meta.features)
+    deltas = resolve_delta_timestamps(config, meta)
+    reference = LeRobotDataset(REPO_ID, root=root, delta_timestamps=deltas, video_backend="pyav")
+    plain = LeRobotDataset(REPO_ID, root=root, video_backend="pyav")
+    offsets = get_delta_indices(deltas, meta.fps)
+    camera = "observation.images.head"
+    seen = []
+    for episode in (0, 1):  # episode 1 starts inside the shared video file
+        for rows, batch in episode_clips(plain, [camera], offsets, episode, batch_size=6):
+            assert len(rows) <= 6 and batch[camera].shape == (len(rows), 9, 3, 64, 64)
+            for row, index in enumerate(rows.tolist()):
+                item = reference[index]
+                assert torch.equal(batch[camera][row], item[camera])
+                assert torch.equal(batch[f"{camera}_is_pad"][row], item[f"{camera}_is_pad"])
+            seen += rows.tolist()
+    assert seen == list(range(40))
+    assert batch[f"{camera}_is_pad"][-1, 1:].all()  # the last index's future frames lie past its episode
 
 
 def test_checkpoints_do_not_carry_the_training_datasets_cache(cache, tmp_path):

@@ -16,10 +16,16 @@ TASKS = ["pick up the box", "push the box to the left"]
 
 
 def make_toy_dataset(
-    root: Path, episodes: int = 2, frames: int = 60, size: tuple[int, int] = (64, 64), fps: int = 15
+    root: Path,
+    episodes: int = 2,
+    frames: int = 60,
+    size: tuple[int, int] = (64, 64),
+    fps: int = 15,
+    camera: str = "video",
 ) -> Path:
+    """`episodes` episodes of `frames` frames with one camera, stored as `camera` ("video" or "image")."""
     features = {
-        "observation.images.head": {"dtype": "video", "shape": (*size, 3), "names": ["height", "width", "channels"]},
+        "observation.images.head": {"dtype": camera, "shape": (*size, 3), "names": ["height", "width", "channels"]},
         "observation.state": {"dtype": "float32", "shape": (14,), "names": NAMES},
         "action": {"dtype": "float32", "shape": (14,), "names": NAMES},
     }
