@@ -40,8 +40,9 @@ descending while the base docks (`record --reach-within 0.03`).
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4, 16 or 24 actions
 (`--policy.n_action_steps=4`, `decowam_stage1_replan4`; `replan16`, `replan24`) or only after the whole chunk
-(`--policy.n_action_steps=48`, `open_loop`), or fresh sampling noise for every chunk
-(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`), without training; the control's
+(`--policy.n_action_steps=48`, `open_loop`), fresh sampling noise for every chunk
+(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`) or 20 denoising steps instead of
+10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's
 and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
 recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
@@ -156,6 +157,7 @@ SAMPLING_VARIANTS = {
     "replan24": {"n_action_steps": 24},
     "open_loop": {"n_action_steps": 48},
     "fresh_noise": {"inference_seed": None},
+    "denoise20": {"num_inference_steps": 20},
 }
 
 
@@ -584,6 +586,8 @@ def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
     if start is not None:
         # Its first points are where it starts: the backbone (Stage 2's paths start as the identity)
         # or the resumed run; a resumed run's log holds only its own steps.
+        if start not in curves:  # a checkpoint copied into this folder and not evaluated here
+            curves[start] = learning_curves(work, data, start, curves)
         before = curves[start]
         cut = sum(1 for step in before["steps"] if step <= start_step(work, name)) if "backbone" in spec else 0
         curve = {key: before[key][:cut] + values for key, values in curve.items()}

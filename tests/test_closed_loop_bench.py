@@ -59,3 +59,21 @@ def test_the_held_out_split_gets_the_experts_own_options_and_none_of_its_perturb
     options = bench.DEMONSTRATIONS["pushed_coordinated"]
     assert bench.expert_options(options) == ["--no-pauses", "--reach-within", "0.03"]
     assert bench.expert_options(bench.DEMONSTRATIONS["pushed"]) == []
+
+
+def test_a_resumed_run_from_a_checkpoint_not_evaluated_here_starts_from_its_curve(bench, monkeypatch, tmp_path):
+    """The control continues Stage 1's curve and losses, also where Stage 1 was only copied into the folder."""
+    # A resumed run's folder holds the checkpoints it resumed from; its log only its own steps.
+    points = {"decowam_stage1": [1000, 2000], "decowam_stage1_control": [1000, 2000, 3000]}
+
+    def replay_curve(work, data, name):
+        return {"steps": points[name], "a_mse": [0.1] * len(points[name])}
+
+    monkeypatch.setattr(bench, "replay_curve", replay_curve)
+    monkeypatch.setattr(bench, "logged_losses", lambda work, name: {"loss": [(points[name][-1], 1.0)]})
+    curves: dict = {}
+    curve = bench.learning_curves(tmp_path, tmp_path, "decowam_stage1_control", curves)
+    assert set(curves) == {"decowam_stage1"}  # computed on the way, and kept
+    assert curve["steps"] == [1000, 2000, 3000]
+    assert curves["decowam_stage1"]["losses"]["loss"] == [(2000, 1.0)]
+    assert curve["losses"]["loss"] == [(2000, 1.0), (3000, 1.0)]
