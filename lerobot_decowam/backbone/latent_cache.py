@@ -82,6 +82,11 @@ def build_seconds(path: str | Path) -> float | None:
     return None if seconds is None else float(seconds)
 
 
+def _as_float(frames: torch.Tensor) -> torch.Tensor:
+    """Frames in [0, 1], converted from uint8 as LeRobot's decoder converts them."""
+    return frames.type(torch.float32) / 255 if frames.dtype == torch.uint8 else frames
+
+
 def episode_clips(
     dataset: LeRobotDataset, cameras: list[str], offsets: dict[str, list[int]], episode: int, batch_size: int
 ) -> Iterator[tuple[torch.Tensor, dict[str, torch.Tensor]]]:
@@ -90,7 +95,7 @@ def episode_clips(
 
     The clips and padding are those `dataset` gives with the same delta timestamps (clamped to the
     episode, padded past its ends), but each frame of the episode is decoded once, not once per clip
-    that shows it: with 5-9 frames per clip, decoding is otherwise half of the cache's time.
+    that shows it: with 5-9 frames per clip, decoding is otherwise more than half of the cache's time.
     """
     meta = dataset.meta
     record = meta.episodes[episode]
@@ -103,7 +108,8 @@ def episode_clips(
             shift = record[f"videos/{camera}/from_timestamp"]
             path = dataset.root / meta.get_video_file_path(episode, camera)
             times = [shift + t for t in timestamps]
-            frames[camera] = decode_video_frames(path, times, dataset.tolerance_s, "pyav")
+            # uint8 until a batch is gathered: a quarter of the memory of a long episode's float frames
+            frames[camera] = decode_video_frames(path, times, dataset.tolerance_s, "pyav", return_uint8=True)
         else:  # stored as images: each row holds its decoded frame
             frames[camera] = torch.stack([dataset.hf_dataset[i][camera] for i in range(start, end)])
         wanted = indices[:, None] + torch.tensor(offsets[camera])[None]
@@ -111,7 +117,7 @@ def episode_clips(
         padding[f"{camera}_is_pad"] = (wanted < start) | (wanted >= end)
     for first in range(0, len(indices), batch_size):
         rows = slice(first, first + batch_size)
-        clips = {camera: frames[camera][query[camera][rows]] for camera in cameras}
+        clips = {camera: _as_float(frames[camera][query[camera][rows]]) for camera in cameras}
         yield indices[rows], {**clips, **{key: value[rows] for key, value in padding.items()}}
 
 
