@@ -81,7 +81,7 @@ def main() -> None:
     per_index = {name: seconds / len(indices) for name, seconds in medians.items()}
     before = per_index["per sample"] + per_index["encode"]
     after = per_index["per episode"] + per_index["encode"]
-    frames = len(next(iter(offsets.values())))
+    frames = len(offsets[cameras[0]])
     print(f"{len(indices)} indices, {frames} frames a clip, {len(cameras)} cameras")
     print("| step | ms per index |")
     print("|---|---:|")
