@@ -43,7 +43,9 @@ evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.n_action_steps=48`, `open_loop`), fresh sampling noise for every chunk
 (`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`) or 20 denoising steps instead of
 10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's
-and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). Each set of
+and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). `--models decowam_averaged`
+evaluates the mean weights of each run's last 4 checkpoints (`decowam_stage1_control_mean4`,
+`decowam-average-checkpoints`), a checkpoint at the run's steps. Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
 recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
 field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
@@ -161,6 +163,9 @@ SAMPLING_VARIANTS = {
 }
 
 
+AVERAGED = 4  # checkpoints a weight average takes: the last 4000 steps at the benchmark's `--save_freq`
+
+
 def decowam_models(
     schedule: str, fields: dict[str, str] = RECIPE, stage1_steps: int = STAGE1_STEPS, stage2_steps: int = STAGE2_STEPS
 ) -> dict[str, dict]:
@@ -196,6 +201,12 @@ def decowam_models(
             f"{base}_{variant}": {"family": "decowam_sampling", "evaluates": base, "policy": policy}
             for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
             for variant, policy in SAMPLING_VARIANTS.items()
+        },
+        # Weight averages: the mean of a run's last `AVERAGED` checkpoints (`decowam-average-checkpoints`),
+        # a checkpoint of its own at the run's steps and budget, with no training of its own.
+        **{
+            f"{base}_mean{AVERAGED}": {"family": "decowam_averaged", "averages": base, "last": AVERAGED}
+            for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
         },
     }
 
@@ -331,6 +342,11 @@ def trained(name: str) -> str:
     return MODELS[name].get("evaluates", name)
 
 
+def run_of(name: str) -> str:
+    """The training run whose steps `name`'s checkpoint holds: that of its model, or the run it averages."""
+    return MODELS[trained(name)].get("averages", trained(name))
+
+
 def checkpoint(work: Path, name: str) -> Path:
     return work / trained(name) / "checkpoints" / "last" / "pretrained_model"
 
@@ -356,6 +372,16 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
     timing = work / f"{name}.train_seconds"
     if is_trained(work, name):
         return float(timing.read_text())
+    if "averages" in spec:
+        from lerobot_decowam.weight_averaging import average_checkpoints, last_checkpoints
+
+        elapsed = train(work, data, spec["averages"], cache)  # seconds to average: its budget is the run's
+        sources = last_checkpoints(work / spec["averages"], spec["last"])
+        step = sources[-1].parent.name
+        average_checkpoints(sources, out / "checkpoints" / step / "pretrained_model")
+        (out / "checkpoints" / "last").symlink_to(step)
+        timing.write_text(f"{elapsed:.0f}")
+        return elapsed
     splits = json.loads((data / "meta" / "armdog" / "splits.json").read_text())["splits"]
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
     common = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={data}", "--dataset.video_backend=pyav",
@@ -501,6 +527,8 @@ def step_seconds(work: Path, name: str) -> float:
     that of its backbone, so every model's figure is its whole training budget.
     """
     name = trained(name)
+    if "averages" in MODELS[name]:
+        return step_seconds(work, MODELS[name]["averages"])
     intervals = logged_intervals(work, name)
     median = statistics.median(f["updt_s"] + f["data_s"] for _, f in intervals)
     before = MODELS[name].get("resume_from") or MODELS[name].get("backbone")
@@ -580,19 +608,25 @@ def start_gains(work: Path, data: Path, name: str) -> dict[str, float]:
 def learning_curves(work: Path, data: Path, name: str, curves: dict) -> dict:
     """`name`'s replay curve and logged losses, continuing the run it starts from (`curves`)."""
     curve = replay_curve(work, data, name)
-    losses = logged_losses(work, name)
     spec = MODELS[trained(name)]
-    start = spec.get("backbone") or spec.get("resume_from")
+    losses = {} if "averages" in spec else logged_losses(work, name)
+    start = spec.get("backbone") or spec.get("resume_from") or spec.get("averages")
     if start is not None:
         # Its first points are where it starts: the backbone (Stage 2's paths start as the identity)
-        # or the resumed run; a resumed run's log holds only its own steps.
+        # or the resumed run, whose folder holds its checkpoints and whose log holds only its own
+        # steps; a weight average's one point follows the whole curve of the run it averages.
         if start not in curves:  # a checkpoint copied into this folder and not evaluated here
             curves[start] = learning_curves(work, data, start, curves)
         before = curves[start]
-        cut = sum(1 for step in before["steps"] if step <= start_step(work, name)) if "backbone" in spec else 0
+        if "backbone" in spec:
+            cut = sum(1 for step in before["steps"] if step <= start_step(work, name))
+        else:
+            cut = len(before["steps"]) if "averages" in spec else 0
         curve = {key: before[key][:cut] + values for key, values in curve.items()}
         if "resume_from" in spec:
             losses = {key: before["losses"].get(key, []) + pairs for key, pairs in losses.items()}
+        elif "averages" in spec:
+            losses = before["losses"]
     return {**curve, "losses": losses}
 
 
@@ -804,7 +838,7 @@ def main() -> None:
         vae = fitted_vae(args.work, data, args.fit_vae, fields["image_size"])
         fields.update(vae_kind="pretrained", vae_model_id=str(vae))
     MODELS.update(decowam_models(args.schedule, fields, args.stage1_steps, args.stage2_steps))
-    decowam = any(MODELS[trained(name)]["family"] == "decowam" and not is_trained(args.work, name) for name in names)
+    decowam = any(MODELS[run_of(name)]["family"] == "decowam" and not is_trained(args.work, name) for name in names)
     cache = latent_cache(args.work, data, fields) if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}
     kinds = ["none", *args.perturbations]

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "closed_loop.py"
 
@@ -77,3 +79,44 @@ def test_a_resumed_run_from_a_checkpoint_not_evaluated_here_starts_from_its_curv
     assert curve["steps"] == [1000, 2000, 3000]
     assert curves["decowam_stage1"]["losses"]["loss"] == [(2000, 1.0)]
     assert curve["losses"]["loss"] == [(2000, 1.0), (3000, 1.0)]
+
+
+def test_a_weight_average_is_a_checkpoint_at_its_runs_steps_and_budget(bench, tmp_path):
+    """`*_mean4` averages the run's last 4 saved checkpoints into its own folder, with the run's time."""
+    from safetensors.torch import load_file, save_file
+
+    run = tmp_path / "decowam_stage1_control"
+    for step in range(1, 7):
+        saved = run / "checkpoints" / f"{step * 1000:06d}" / "pretrained_model"
+        saved.mkdir(parents=True)
+        (saved / "config.json").write_text('{"type": "decowam"}')
+        (saved / "train_config.json").write_text(json.dumps({"steps": step * 1000}))
+        save_file({"w": torch.full((2,), float(step))}, str(saved / "model.safetensors"))
+    (run / "checkpoints" / "last").symlink_to("006000")
+    (tmp_path / "decowam_stage1_control.train_seconds").write_text("1234")
+    name = f"decowam_stage1_control_mean{bench.AVERAGED}"
+    assert bench.MODELS[name]["averages"] == "decowam_stage1_control"
+    assert bench.train(tmp_path, tmp_path, name) == 1234.0
+    averaged = bench.checkpoint(tmp_path, name)
+    assert torch.equal(load_file(str(averaged / "model.safetensors"))["w"], torch.full((2,), 4.5))  # 3..6
+    assert json.loads((averaged / "train_config.json").read_text())["steps"] == 6000
+    assert bench.is_trained(tmp_path, name) and bench.run_of(name) == "decowam_stage1_control"
+
+
+def test_a_weight_averages_curve_follows_its_runs_curve_and_losses(bench, monkeypatch, tmp_path):
+    points = {"decowam_stage1": [1000, 2000], "decowam_stage1_mean4": [2000]}
+
+    def replay_curve(work, data, name):
+        return {"steps": points[name], "a_mse": [0.2 if name == "decowam_stage1" else 0.1] * len(points[name])}
+
+    monkeypatch.setattr(bench, "replay_curve", replay_curve)
+
+    def logged_losses(work, name):
+        if name != "decowam_stage1":
+            raise FileNotFoundError(f"{name}.log")  # an average trains nothing, so it has no log
+        return {"loss": [(2000, 1.0)]}
+
+    monkeypatch.setattr(bench, "logged_losses", logged_losses)
+    curve = bench.learning_curves(tmp_path, tmp_path, "decowam_stage1_mean4", {})
+    assert curve["steps"] == [1000, 2000, 2000] and curve["a_mse"] == [0.2, 0.2, 0.1]  # its own point last
+    assert curve["losses"] == {"loss": [(2000, 1.0)]}
