@@ -45,6 +45,10 @@ def test_the_average_loads_and_holds_the_mean_of_every_weight(stage1_dir, tmp_pa
     assert json.loads((out / "averaged_from.json").read_text())["mean_of"] == [str(s) for s in sources]
     policy = DecowamPolicy.from_pretrained(out)
     assert torch.isfinite(policy.predict_action_chunk(live_batch())).all()
+    # ... and is a Stage-2 backbone: Stage 2 freezes the averaged weights.
+    stage2 = dict(DecowamPolicy(tiny_config(stage=2, backbone_path=str(out))).named_parameters())
+    backbone = [name for name in averaged if name in stage2 and not name.startswith("model.paths.")]
+    assert backbone and all(torch.equal(stage2[name], averaged[name]) for name in backbone)
 
 
 def test_stage2_path_checkpoints_average_into_a_stage2_checkpoint(stage1_dir, tmp_path):
