@@ -45,7 +45,8 @@ evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's
 and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). `--models decowam_averaged`
 evaluates the mean weights of each run's last 4 checkpoints (`decowam_stage1_control_mean4`,
-`decowam-average-checkpoints`), a checkpoint at the run's steps. Each set of
+`decowam-average-checkpoints`), a checkpoint at the run's steps, and Stage 2 on the averaged
+N-step backbone (`decowam_stage2_from_mean4`, against `decowam_stage1_control_mean4`). Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
 recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
 field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
@@ -163,6 +164,7 @@ SAMPLING_VARIANTS = {
 }
 
 
+DECOWAM_FAMILIES = ("decowam", "decowam_averaged")  # the families whose runs train from the latent cache
 AVERAGED = 4  # checkpoints a weight average takes: the last 4000 steps at the benchmark's `--save_freq`
 
 
@@ -187,14 +189,11 @@ def decowam_models(
         control = {"family": "decowam", "args": [*decowam, f"--steps={control_steps}", *decay(control_steps)]}
     else:
         control = {"family": "decowam", "resume_from": "decowam_stage1", "steps": control_steps}
+    stage2 = [*decowam, "--policy.stage=2", f"--steps={stage2_steps}", *decay(stage2_steps)]
     return {
         "decowam_stage1": {"family": "decowam", "args": stage1},
         "decowam_stage1_control": control,
-        "decowam_stage2": {
-            "family": "decowam",
-            "args": [*decowam, "--policy.stage=2", f"--steps={stage2_steps}", *decay(stage2_steps)],
-            "backbone": "decowam_stage1",
-        },
+        "decowam_stage2": {"family": "decowam", "args": stage2, "backbone": "decowam_stage1"},
         # Sampling variants: a trained model's checkpoint evaluated and replayed with other inference
         # settings, no training of their own (`evaluates`); not in any family `make bench` runs.
         **{
@@ -207,6 +206,13 @@ def decowam_models(
         **{
             f"{base}_mean{AVERAGED}": {"family": "decowam_averaged", "averages": base, "last": AVERAGED}
             for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
+        },
+        # Stage 2 on the averaged N-step backbone; its control is the averaged N+M run
+        # (`decowam_stage1_control_mean4`), so both sides pick their checkpoint the same way.
+        f"decowam_stage2_from_mean{AVERAGED}": {
+            "family": "decowam_averaged",
+            "args": stage2,
+            "backbone": f"decowam_stage1_mean{AVERAGED}",
         },
     }
 
@@ -401,7 +407,7 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         elapsed += time.perf_counter() - started
     else:
         extra = [f"--policy.backbone_path={checkpoint(work, spec['backbone'])}"] if "backbone" in spec else []
-        if cache is not None and spec["family"] == "decowam":
+        if cache is not None and spec["family"] in DECOWAM_FAMILIES:
             extra.append(f"--policy.latent_cache={cache}")
         run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], work / f"{name}.log")
         elapsed = time.perf_counter() - started
@@ -838,7 +844,8 @@ def main() -> None:
         vae = fitted_vae(args.work, data, args.fit_vae, fields["image_size"])
         fields.update(vae_kind="pretrained", vae_model_id=str(vae))
     MODELS.update(decowam_models(args.schedule, fields, args.stage1_steps, args.stage2_steps))
-    decowam = any(MODELS[run_of(name)]["family"] == "decowam" and not is_trained(args.work, name) for name in names)
+    untrained = [run_of(name) for name in names if not is_trained(args.work, name)]
+    decowam = any(MODELS[name]["family"] in DECOWAM_FAMILIES for name in untrained)
     cache = latent_cache(args.work, data, fields) if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}
     kinds = ["none", *args.perturbations]

@@ -101,6 +101,11 @@ def test_a_weight_average_is_a_checkpoint_at_its_runs_steps_and_budget(bench, tm
     assert torch.equal(load_file(str(averaged / "model.safetensors"))["w"], torch.full((2,), 4.5))  # 3..6
     assert json.loads((averaged / "train_config.json").read_text())["steps"] == 6000
     assert bench.is_trained(tmp_path, name) and bench.run_of(name) == "decowam_stage1_control"
+    # Stage 2 on the averaged backbone trains as Stage 2 does, from the latent cache.
+    on_average = bench.MODELS[f"decowam_stage2_from_mean{bench.AVERAGED}"]
+    assert on_average["backbone"] == f"decowam_stage1_mean{bench.AVERAGED}"
+    assert on_average["args"] == bench.MODELS["decowam_stage2"]["args"]
+    assert on_average["family"] in bench.DECOWAM_FAMILIES
 
 
 def test_a_weight_averages_curve_follows_its_runs_curve_and_losses(bench, monkeypatch, tmp_path):
