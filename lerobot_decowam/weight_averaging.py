@@ -22,6 +22,9 @@ from safetensors.torch import save_file
 WEIGHTS_FILE = "model.safetensors"
 CONFIG_FILE = "config.json"
 SOURCES_FILE = "averaged_from.json"
+# Where a checkpoint's run was resumed or fine-tuned from: LeRobot writes it into the configuration
+# of every checkpoint after a `--resume`, so it differs within one run and says nothing of the weights.
+PROVENANCE_FIELDS = ("pretrained_path",)
 
 
 class AveragingError(ValueError):
@@ -39,10 +42,12 @@ def _open_weights(checkpoint: Path):
 
 
 def _config(checkpoint: Path) -> dict:
+    """The checkpoint's configuration without its provenance fields."""
     path = checkpoint / CONFIG_FILE
     if not path.is_file():
         raise AveragingError(f"Checkpoint {checkpoint} has no {CONFIG_FILE}; expected a pretrained_model directory.")
-    return json.loads(path.read_text())
+    config = json.loads(path.read_text())
+    return {key: value for key, value in config.items() if key not in PROVENANCE_FIELDS}
 
 
 def _first_differences(first: set[str], other: set[str], count: int = 3) -> str:
@@ -54,8 +59,9 @@ def average_checkpoints(checkpoints: Sequence[str | Path], output: str | Path) -
     """Write to `output` the last of `checkpoints` with every floating-point tensor replaced by the mean
     over all of them; returns `output`.
 
-    The checkpoints must come from one configuration (identical `config.json`) and hold the same
-    tensors with the same shapes and dtypes; non-float tensors must be equal and are kept. Each mean
+    The checkpoints must come from one configuration (`config.json` equal but for where a resumed
+    run came from) and hold the same tensors with the same shapes and dtypes; non-float tensors
+    must be equal and are kept. Each mean
     is taken in float64 and stored in the tensor's own dtype. `output` must not exist yet, so no
     checkpoint is overwritten; `averaged_from.json` in it lists the sources.
     """

@@ -64,6 +64,15 @@ def test_stage2_path_checkpoints_average_into_a_stage2_checkpoint(stage1_dir, tm
         torch.testing.assert_close(value, (first[name] + second[name]) / 2, rtol=0, atol=1e-6, msg=name)
 
 
+def test_a_resumed_runs_checkpoints_average_with_those_before_the_resume(stage1_dir, tmp_path):
+    """After `--resume`, LeRobot writes the run's own folder into `pretrained_path`: still one run."""
+    resumed = _moved_copy(stage1_dir, tmp_path / "resumed", 1)
+    config = json.loads((resumed / "config.json").read_text())
+    (resumed / "config.json").write_text(json.dumps({**config, "pretrained_path": str(tmp_path / "run")}))
+    out = average_checkpoints([stage1_dir, resumed], tmp_path / "mean")
+    assert json.loads((out / "config.json").read_text())["pretrained_path"] == str(tmp_path / "run")  # the last's
+
+
 def test_checkpoints_of_other_runs_or_files_are_refused_with_one_sentence(stage1_dir, tmp_path):
     other = tmp_path / "other"
     DecowamPolicy(tiny_config(num_inference_steps=4)).save_pretrained(other)
