@@ -44,7 +44,7 @@ evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`) or 20 denoising steps instead of
 10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's
 and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). `--models decowam_averaged`
-evaluates the mean weights of each run's last 4 checkpoints (`decowam_stage1_control_mean4`,
+evaluates the mean weights of the last 4 checkpoints of each run of at least 4000 steps (`decowam_stage1_control_mean4`,
 `decowam-average-checkpoints`), a checkpoint at the run's steps, and Stage 2 on the averaged
 N-step backbone (`decowam_stage2_from_mean4`, against `decowam_stage1_control_mean4`). Each set of
 demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
@@ -165,7 +165,9 @@ SAMPLING_VARIANTS = {
 
 
 DECOWAM_FAMILIES = ("decowam", "decowam_averaged")  # the families whose runs train from the latent cache
-AVERAGED = 4  # checkpoints a weight average takes: the last 4000 steps at the benchmark's `--save_freq`
+DECOWAM_MODEL_FAMILIES = (*DECOWAM_FAMILIES, "decowam_sampling")  # every family `decowam_models` returns
+SAVE_FREQ = 1000  # steps between the checkpoints every run saves
+AVERAGED = 4  # checkpoints a weight average takes: a run's last 4000 steps
 
 
 def decowam_models(
@@ -190,6 +192,23 @@ def decowam_models(
     else:
         control = {"family": "decowam", "resume_from": "decowam_stage1", "steps": control_steps}
     stage2 = [*decowam, "--policy.stage=2", f"--steps={stage2_steps}", *decay(stage2_steps)]
+    # Weight averages: the mean of a run's last `AVERAGED` checkpoints (`decowam-average-checkpoints`),
+    # a checkpoint of its own at the run's steps and budget, with no training of its own; for the
+    # runs that save that many (Stage 2 saves only its own M steps).
+    runs = {"decowam_stage1": stage1_steps, "decowam_stage1_control": control_steps, "decowam_stage2": stage2_steps}
+    averaged: dict[str, dict] = {
+        f"{base}_mean{AVERAGED}": {"family": "decowam_averaged", "averages": base, "last": AVERAGED}
+        for base, steps in runs.items()
+        if steps >= AVERAGED * SAVE_FREQ
+    }
+    if f"decowam_stage1_mean{AVERAGED}" in averaged:
+        # Stage 2 on the averaged N-step backbone; its control is the averaged N+M run
+        # (`decowam_stage1_control_mean4`), so both sides pick their checkpoint the same way.
+        averaged[f"decowam_stage2_from_mean{AVERAGED}"] = {
+            "family": "decowam_averaged",
+            "args": stage2,
+            "backbone": f"decowam_stage1_mean{AVERAGED}",
+        }
     return {
         "decowam_stage1": {"family": "decowam", "args": stage1},
         "decowam_stage1_control": control,
@@ -201,19 +220,7 @@ def decowam_models(
             for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
             for variant, policy in SAMPLING_VARIANTS.items()
         },
-        # Weight averages: the mean of a run's last `AVERAGED` checkpoints (`decowam-average-checkpoints`),
-        # a checkpoint of its own at the run's steps and budget, with no training of its own.
-        **{
-            f"{base}_mean{AVERAGED}": {"family": "decowam_averaged", "averages": base, "last": AVERAGED}
-            for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
-        },
-        # Stage 2 on the averaged N-step backbone; its control is the averaged N+M run
-        # (`decowam_stage1_control_mean4`), so both sides pick their checkpoint the same way.
-        f"decowam_stage2_from_mean{AVERAGED}": {
-            "family": "decowam_averaged",
-            "args": stage2,
-            "backbone": f"decowam_stage1_mean{AVERAGED}",
-        },
+        **averaged,
     }
 
 
@@ -392,7 +399,8 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
     common = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={data}", "--dataset.video_backend=pyav",
               f"--dataset.episodes={episodes}", "--policy.device=cpu", "--policy.push_to_hub=false",
-              "--num_workers=1", "--wandb.enable=false", f"--log_freq={LOG_FREQ}", "--save_freq=1000"]  # fmt: skip
+              "--num_workers=1", "--wandb.enable=false", f"--log_freq={LOG_FREQ}",
+              f"--save_freq={SAVE_FREQ}"]  # fmt: skip
     train_cli = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
     started = time.perf_counter()
     if "resume_from" in spec:
@@ -834,6 +842,10 @@ def main() -> None:
     args.work = args.work.resolve() if args.work else REPO / "outputs" / "bench" / section.replace(":", "_")
     args.data = args.data.resolve() if args.data else None
     wanted = set(args.models.split(","))
+    # The DECOWAM models of these steps (which runs save enough checkpoints to average), in MODELS' order.
+    peers = {name: spec for name, spec in MODELS.items() if spec["family"] not in DECOWAM_MODEL_FAMILIES}
+    MODELS.clear()
+    MODELS.update({**decowam_models(args.schedule, RECIPE, args.stage1_steps, args.stage2_steps), **peers})
     names = [name for name, spec in MODELS.items() if spec["family"] in wanted or name in wanted]
     if not names:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")

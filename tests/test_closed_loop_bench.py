@@ -102,7 +102,7 @@ def test_a_weight_average_is_a_checkpoint_at_its_runs_steps_and_budget(bench, tm
     assert json.loads((averaged / "train_config.json").read_text())["steps"] == 6000
     assert bench.is_trained(tmp_path, name) and bench.run_of(name) == "decowam_stage1_control"
     # Stage 2 on the averaged backbone trains as Stage 2 does, from the latent cache.
-    on_average = bench.MODELS[f"decowam_stage2_from_mean{bench.AVERAGED}"]
+    on_average = bench.decowam_models("constant", stage1_steps=9000)[f"decowam_stage2_from_mean{bench.AVERAGED}"]
     assert on_average["backbone"] == f"decowam_stage1_mean{bench.AVERAGED}"
     assert on_average["args"] == bench.MODELS["decowam_stage2"]["args"]
     assert on_average["family"] in bench.DECOWAM_FAMILIES
@@ -122,6 +122,20 @@ def test_a_weight_averages_curve_follows_its_runs_curve_and_losses(bench, monkey
         return {"loss": [(2000, 1.0)]}
 
     monkeypatch.setattr(bench, "logged_losses", logged_losses)
+    monkeypatch.setitem(
+        bench.MODELS,
+        "decowam_stage1_mean4",
+        bench.decowam_models("constant", stage1_steps=9000)["decowam_stage1_mean4"],
+    )
     curve = bench.learning_curves(tmp_path, tmp_path, "decowam_stage1_mean4", {})
     assert curve["steps"] == [1000, 2000, 2000] and curve["a_mse"] == [0.2, 0.2, 0.1]  # its own point last
     assert curve["losses"] == {"loss": [(2000, 1.0)]}
+
+
+def test_only_runs_that_save_enough_checkpoints_are_averaged(bench):
+    models = bench.decowam_models("constant", stage1_steps=3000, stage2_steps=1000)
+    averaged = {name for name, spec in models.items() if "averages" in spec}
+    assert averaged == {f"decowam_stage1_control_mean{bench.AVERAGED}"}  # 4000 steps; Stage 1 3000, Stage 2 1000
+    assert f"decowam_stage2_from_mean{bench.AVERAGED}" not in models  # its backbone is not averaged
+    models = bench.decowam_models("constant", stage1_steps=9000, stage2_steps=4000)
+    assert f"decowam_stage2_mean{bench.AVERAGED}" in models and f"decowam_stage1_mean{bench.AVERAGED}" in models
