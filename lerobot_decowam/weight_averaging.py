@@ -4,8 +4,8 @@ At a constant learning rate the weights keep moving around a minimum, and checkp
 run a few thousand steps apart act very differently in closed loop. Their average (stochastic weight
 averaging, Izmailov et al. 2018) sits nearer the middle of that region. Any LeRobot checkpoint
 works: the tensors of `model.safetensors` are averaged one at a time, every other file is the last
-checkpoint's, so the result loads, resumes as a backbone and deploys like the checkpoints it
-comes from.
+checkpoint's, so the result loads, deploys and serves as a Stage-2 backbone like the checkpoints
+it comes from.
 """
 
 from __future__ import annotations
@@ -46,7 +46,10 @@ def _config(checkpoint: Path) -> dict:
     path = checkpoint / CONFIG_FILE
     if not path.is_file():
         raise AveragingError(f"Checkpoint {checkpoint} has no {CONFIG_FILE}; expected a pretrained_model directory.")
-    config = json.loads(path.read_text())
+    try:
+        config = json.loads(path.read_text())
+    except json.JSONDecodeError as error:
+        raise AveragingError(f"{path} is not valid JSON ({error}).") from None
     return {key: value for key, value in config.items() if key not in PROVENANCE_FIELDS}
 
 

@@ -87,6 +87,9 @@ def test_checkpoints_of_other_runs_or_files_are_refused_with_one_sentence(stage1
     (broken / "model.safetensors").write_bytes(b"not a safetensors file")
     with pytest.raises(AveragingError, match="not a readable safetensors file"):
         average_checkpoints([stage1_dir, broken], tmp_path / "out")
+    (broken / "config.json").write_text("{")
+    with pytest.raises(AveragingError, match="config.json is not valid JSON"):
+        average_checkpoints([stage1_dir, broken], tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
 
