@@ -15,6 +15,7 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "closed_loop.py"
 
 @pytest.fixture(scope="module")
 def bench():
+    """The script, which puts `benchmarks/` on the path for the modules it is built from."""
     spec = importlib.util.spec_from_file_location("closed_loop_bench", SCRIPT)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
@@ -22,48 +23,58 @@ def bench():
     return module
 
 
+@pytest.fixture(scope="module")
+def models(bench):
+    return sys.modules["closed_loop_models"]
+
+
+@pytest.fixture(scope="module")
+def results(bench):
+    return sys.modules["closed_loop_results"]
+
+
 def seeds(ranges: list[tuple[int, int]]) -> list[int]:
     return [seed for start, count in ranges for seed in range(start, start + count)]
 
 
-def test_training_seeds_skip_the_held_out_split_and_keep_the_first_80(bench):
-    start, count = bench.VAL_SEEDS
+def test_training_seeds_skip_the_held_out_split_and_keep_the_first_80(models):
+    start, count = models.VAL_SEEDS
     held_out = set(range(start, start + count))
-    assert seeds(bench.train_seed_ranges(80)) == list(range(bench.TRAIN_SEED, bench.TRAIN_SEED + 80))
-    recorded = seeds(bench.train_seed_ranges(240))
+    assert seeds(models.train_seed_ranges(80)) == list(range(models.TRAIN_SEED, models.TRAIN_SEED + 80))
+    recorded = seeds(models.train_seed_ranges(240))
     assert len(recorded) == len(set(recorded)) == 240
     assert not held_out & set(recorded)
-    assert recorded[:80] == seeds(bench.train_seed_ranges(80))  # a larger set extends the smaller one
-    assert max(recorded) < bench.EVAL_SEED
+    assert recorded[:80] == seeds(models.train_seed_ranges(80))  # a larger set extends the smaller one
+    assert max(recorded) < models.EVAL_SEED
     with pytest.raises(SystemExit, match="into the evaluation's"):
-        bench.train_seed_ranges(bench.EVAL_SEED)
+        models.train_seed_ranges(models.EVAL_SEED)
     with pytest.raises(SystemExit, match="--demos must be at least 1, got 0."):
-        bench.train_seed_ranges(0)
+        models.train_seed_ranges(0)
 
 
-def test_a_run_is_named_by_what_it_changes_of_the_recipe(bench):
-    steps = bench.STAGE1_STEPS, bench.STAGE2_STEPS
-    assert bench.recipe_label("pushed", "constant", {}, *steps) == "pushed"
-    assert bench.recipe_label("pushed", "constant", {}, *steps, demos=240) == "pushed_demos-240"
-    label = bench.recipe_label("pushed", "cosine", {"image_size": "[96,256]", "base_indices": "[]"}, 15000, 9000, 500)
+def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
+    steps = models.STAGE1_STEPS, models.STAGE2_STEPS
+    assert models.recipe_label("pushed", "constant", {}, *steps) == "pushed"
+    assert models.recipe_label("pushed", "constant", {}, *steps, demos=240) == "pushed_demos-240"
+    label = models.recipe_label("pushed", "cosine", {"image_size": "[96,256]", "base_indices": "[]"}, 15000, 9000, 500)
     assert label == "pushed_cosine_s1-15000_s2-9000_fitvae-500_image_size-96x256_base_indices-none"
 
 
-def test_every_sampling_variant_names_a_trained_checkpoint(bench):
-    variants = {name: spec for name, spec in bench.MODELS.items() if spec["family"] == "decowam_sampling"}
+def test_every_sampling_variant_names_a_trained_checkpoint(models):
+    variants = {name: spec for name, spec in models.MODELS.items() if spec["family"] == "decowam_sampling"}
     assert "decowam_stage1_control_open_loop" in variants
     assert variants["decowam_stage1_control_open_loop"]["policy"] == {"n_action_steps": 48}
-    assert all(spec["evaluates"] in bench.MODELS and "evaluates" not in bench.MODELS[spec["evaluates"]]
+    assert all(spec["evaluates"] in models.MODELS and "evaluates" not in models.MODELS[spec["evaluates"]]
                for spec in variants.values())  # fmt: skip
 
 
-def test_the_held_out_split_gets_the_experts_own_options_and_none_of_its_perturbations(bench):
-    options = bench.DEMONSTRATIONS["pushed_coordinated"]
-    assert bench.expert_options(options) == ["--no-pauses", "--reach-within", "0.03"]
-    assert bench.expert_options(bench.DEMONSTRATIONS["pushed"]) == []
+def test_the_held_out_split_gets_the_experts_own_options_and_none_of_its_perturbations(models):
+    options = models.DEMONSTRATIONS["pushed_coordinated"]
+    assert models.expert_options(options) == ["--no-pauses", "--reach-within", "0.03"]
+    assert models.expert_options(models.DEMONSTRATIONS["pushed"]) == []
 
 
-def test_a_resumed_run_from_a_checkpoint_not_evaluated_here_starts_from_its_curve(bench, monkeypatch, tmp_path):
+def test_a_resumed_run_from_a_checkpoint_not_evaluated_here_starts_from_its_curve(results, monkeypatch, tmp_path):
     """The control continues Stage 1's curve and losses, also where Stage 1 was only copied into the folder."""
     # A resumed run's folder holds the checkpoints it resumed from; its log only its own steps.
     points = {"decowam_stage1": [1000, 2000], "decowam_stage1_control": [1000, 2000, 3000]}
@@ -71,17 +82,17 @@ def test_a_resumed_run_from_a_checkpoint_not_evaluated_here_starts_from_its_curv
     def replay_curve(work, data, name):
         return {"steps": points[name], "a_mse": [0.1] * len(points[name])}
 
-    monkeypatch.setattr(bench, "replay_curve", replay_curve)
-    monkeypatch.setattr(bench, "logged_losses", lambda work, name: {"loss": [(points[name][-1], 1.0)]})
+    monkeypatch.setattr(results, "replay_curve", replay_curve)
+    monkeypatch.setattr(results, "logged_losses", lambda work, name: {"loss": [(points[name][-1], 1.0)]})
     curves: dict = {}
-    curve = bench.learning_curves(tmp_path, tmp_path, "decowam_stage1_control", curves)
+    curve = results.learning_curves(tmp_path, tmp_path, "decowam_stage1_control", curves)
     assert set(curves) == {"decowam_stage1"}  # computed on the way, and kept
     assert curve["steps"] == [1000, 2000, 3000]
     assert curves["decowam_stage1"]["losses"]["loss"] == [(2000, 1.0)]
     assert curve["losses"]["loss"] == [(2000, 1.0), (3000, 1.0)]
 
 
-def test_a_weight_average_is_a_checkpoint_at_its_runs_steps_and_budget(bench, tmp_path):
+def test_a_weight_average_is_a_checkpoint_at_its_runs_steps_and_budget(bench, models, tmp_path):
     """`*_mean4` averages the run's last 4 saved checkpoints into its own folder, with the run's time."""
     from safetensors.torch import load_file, save_file
 
@@ -94,48 +105,48 @@ def test_a_weight_average_is_a_checkpoint_at_its_runs_steps_and_budget(bench, tm
         save_file({"w": torch.full((2,), float(step))}, str(saved / "model.safetensors"))
     (run / "checkpoints" / "last").symlink_to("006000")
     (tmp_path / "decowam_stage1_control.train_seconds").write_text("1234")
-    name = f"decowam_stage1_control_mean{bench.AVERAGED}"
-    assert bench.MODELS[name]["averages"] == "decowam_stage1_control"
+    name = f"decowam_stage1_control_mean{models.AVERAGED}"
+    assert models.MODELS[name]["averages"] == "decowam_stage1_control"
     assert bench.train(tmp_path, tmp_path, name) == 1234.0
-    averaged = bench.checkpoint(tmp_path, name)
+    averaged = models.checkpoint(tmp_path, name)
     assert torch.equal(load_file(str(averaged / "model.safetensors"))["w"], torch.full((2,), 4.5))  # 3..6
     assert json.loads((averaged / "train_config.json").read_text())["steps"] == 6000
-    assert bench.is_trained(tmp_path, name) and bench.run_of(name) == "decowam_stage1_control"
+    assert models.is_trained(tmp_path, name) and models.run_of(name) == "decowam_stage1_control"
     # Stage 2 on the averaged backbone trains as Stage 2 does, from the latent cache.
-    on_average = bench.decowam_models("constant", stage1_steps=9000)[f"decowam_stage2_from_mean{bench.AVERAGED}"]
-    assert on_average["backbone"] == f"decowam_stage1_mean{bench.AVERAGED}"
-    assert on_average["args"] == bench.MODELS["decowam_stage2"]["args"]
-    assert on_average["family"] in bench.DECOWAM_FAMILIES
+    on_average = models.decowam_models("constant", stage1_steps=9000)[f"decowam_stage2_from_mean{models.AVERAGED}"]
+    assert on_average["backbone"] == f"decowam_stage1_mean{models.AVERAGED}"
+    assert on_average["args"] == models.MODELS["decowam_stage2"]["args"]
+    assert on_average["family"] in models.DECOWAM_FAMILIES
 
 
-def test_a_weight_averages_curve_follows_its_runs_curve_and_losses(bench, monkeypatch, tmp_path):
+def test_a_weight_averages_curve_follows_its_runs_curve_and_losses(models, results, monkeypatch, tmp_path):
     points = {"decowam_stage1": [1000, 2000], "decowam_stage1_mean4": [2000]}
 
     def replay_curve(work, data, name):
         return {"steps": points[name], "a_mse": [0.2 if name == "decowam_stage1" else 0.1] * len(points[name])}
 
-    monkeypatch.setattr(bench, "replay_curve", replay_curve)
+    monkeypatch.setattr(results, "replay_curve", replay_curve)
 
     def logged_losses(work, name):
         if name != "decowam_stage1":
             raise FileNotFoundError(f"{name}.log")  # an average trains nothing, so it has no log
         return {"loss": [(2000, 1.0)]}
 
-    monkeypatch.setattr(bench, "logged_losses", logged_losses)
+    monkeypatch.setattr(results, "logged_losses", logged_losses)
     monkeypatch.setitem(
-        bench.MODELS,
+        models.MODELS,
         "decowam_stage1_mean4",
-        bench.decowam_models("constant", stage1_steps=9000)["decowam_stage1_mean4"],
+        models.decowam_models("constant", stage1_steps=9000)["decowam_stage1_mean4"],
     )
-    curve = bench.learning_curves(tmp_path, tmp_path, "decowam_stage1_mean4", {})
+    curve = results.learning_curves(tmp_path, tmp_path, "decowam_stage1_mean4", {})
     assert curve["steps"] == [1000, 2000, 2000] and curve["a_mse"] == [0.2, 0.2, 0.1]  # its own point last
     assert curve["losses"] == {"loss": [(2000, 1.0)]}
 
 
-def test_only_runs_that_save_enough_checkpoints_are_averaged(bench):
-    models = bench.decowam_models("constant", stage1_steps=3000, stage2_steps=1000)
-    averaged = {name for name, spec in models.items() if "averages" in spec}
-    assert averaged == {f"decowam_stage1_control_mean{bench.AVERAGED}"}  # 4000 steps; Stage 1 3000, Stage 2 1000
-    assert f"decowam_stage2_from_mean{bench.AVERAGED}" not in models  # its backbone is not averaged
-    models = bench.decowam_models("constant", stage1_steps=9000, stage2_steps=4000)
-    assert f"decowam_stage2_mean{bench.AVERAGED}" in models and f"decowam_stage1_mean{bench.AVERAGED}" in models
+def test_only_runs_that_save_enough_checkpoints_are_averaged(models):
+    built = models.decowam_models("constant", stage1_steps=3000, stage2_steps=1000)
+    averaged = {name for name, spec in built.items() if "averages" in spec}
+    assert averaged == {f"decowam_stage1_control_mean{models.AVERAGED}"}  # 4000 steps; Stage 1 3000, Stage 2 1000
+    assert f"decowam_stage2_from_mean{models.AVERAGED}" not in built  # its backbone is not averaged
+    built = models.decowam_models("constant", stage1_steps=9000, stage2_steps=4000)
+    assert f"decowam_stage2_mean{models.AVERAGED}" in built and f"decowam_stage1_mean{models.AVERAGED}" in built
