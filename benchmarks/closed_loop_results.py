@@ -255,13 +255,16 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     lines = ["", *table, ""]
     measures = work / "measures.json"
     if measures.is_file():  # Table VII(b) from the env's episode records, with the perturbed evaluations
-        from lerobot_decowam.sim.legged.robustness import closure_lines, table_b_lines
+        from lerobot_decowam.sim.legged.robustness import carry_lines, closure_lines, table_b_lines
 
         tables = json.loads(measures.read_text())
         lines += [*table_b_lines(tables["table_vii_b"], tables["episodes"]), ""]
         closed = closure_lines(tables.get("first_closure", {}))
         if closed:
             lines += ["First closure of the gripper (its centre seen from the cube; medians):", "", *closed, ""]
+        carried = carry_lines(tables.get("carry", {}))
+        if carried:
+            lines += ["After the grasp:", "", *carried, ""]
     progress = publish(work / "stage_progress.png", f"{prefix}_stage_progress.png")
     lines += [f"![stage progress]({FIGURES_LINK}/{progress.name})", ""]
     shown: set[str] = set()  # a sampling variant replays its model's checkpoint: the same curves, shown once

@@ -31,6 +31,11 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     across_ahead, across_side, above = nominal["first_closure_tcp_from_cube"]
     assert abs(across_ahead) < 0.01 and abs(across_side) < 0.01 and 0.0 < above < 0.04
     assert nominal["first_closure_time_s"] < nominal["stage_times_s"]["grasp"]
+    # It holds the cube from the grasp until it lowers it onto the target, 15-25 cm away on this variant.
+    carry = nominal["carry"]
+    assert nominal["stage_times_s"]["transport"] < carry["hold_lost_s"] <= nominal["stage_times_s"]["placement"]
+    assert carry["held_s"] == pytest.approx(carry["hold_lost_s"] - nominal["stage_times_s"]["grasp"])
+    assert 0.12 < carry["carried_m"] < 0.25
 
     # Pushed 10 cm while it lifts the cube: the grasp fails, it lets go, docks again and succeeds later.
     push = ["--env.perturbation.kind=base", "--env.perturbation.stage=grasp"]
@@ -39,10 +44,15 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     assert pushed["perturbation"]["applied_at_s"] == pytest.approx(pushed["stage_times_s"]["grasp"] + 0.5, abs=0.04)
     assert pushed["completion_time_s"] > nominal["completion_time_s"] + 3
     assert pushed["closures"] == 2  # its second grasp
+    # The pushed grasp loses the cube before any transport, at the push, and carries it nowhere.
+    assert pushed["carry"]["hold_lost_s"] < pushed["stage_times_s"]["transport"]
+    assert pushed["carry"]["hold_lost_s"] == pytest.approx(pushed["perturbation"]["applied_at_s"], abs=0.5)
+    assert pushed["carry"]["carried_m"] < 0.05
 
     # The cube taken from the gripper during the carry: it picks it up again where it was put back.
     _, knocked = expert_eval(tmp_path / "knocked", *task, "--env.perturbation.kind=cube")
     assert knocked["success"] and knocked["perturbation"]["applied_at_s"] > knocked["stage_times_s"]["transport"]
+    assert knocked["carry"]["hold_lost_s"] == pytest.approx(knocked["perturbation"]["applied_at_s"], abs=0.1)
     assert knocked["completion_time_s"] > nominal["completion_time_s"] + 3
 
     out = tmp_path / "tables"

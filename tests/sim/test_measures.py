@@ -9,7 +9,7 @@ from lerobot_decowam.sim.legged.errors import SimOptionError
 from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, cube_from_base, in_reach
 from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
 from lerobot_decowam.sim.legged.progress import STAGES
-from lerobot_decowam.sim.legged.robustness import grasp_attempts
+from lerobot_decowam.sim.legged.robustness import carry_lines, carry_outcomes, grasp_attempts
 
 OPTIONS = MeasureOptions()
 STILL, MOVING = np.zeros(3), np.array([0.2, 0.0, 0.0])
@@ -134,6 +134,45 @@ def test_first_closures_are_summarised_across_the_table_and_above_the_cube():
     assert summary["across_mm"] == pytest.approx(12.0) and summary["above_mm"] == pytest.approx(30.0)
     assert summary["near_pct"] == pytest.approx(200 / 3) and summary["near_lifted_pct"] == 50.0
     assert grasp_attempts(records[3:])["closed"] == 0
+
+
+def test_the_carry_keeps_how_long_the_cube_was_held_and_how_far_it_moved_from_the_grasp():
+    monitor = EpisodeMonitor(OPTIONS, control_hz=10)
+    base = np.array([-0.86, 0.0, 0.0])
+    # Held from step 1 (the grasp) to step 3 while carried 4 cm, then dropped at step 4; the cube's
+    # moves after the hold was lost (it rolls, or is held again) are not carried.
+    for conditions, cube_y in [(APPROACH, 0.0), (GRASP, 0.01), (GRASP, 0.03), (GRASP, 0.05), (APPROACH, 0.06),
+                               (GRASP, 0.2)]:  # fmt: skip
+        monitor.update(conditions, base, STILL, np.array([0.0, cube_y]))
+    carry = monitor.record()["carry"]
+    assert carry["hold_lost_s"] == pytest.approx(0.4) and carry["held_s"] == pytest.approx(0.3)
+    assert carry["carried_m"] == pytest.approx(0.04)
+    # Never grasped: no carry; grasped and held to the end: no loss, held until the last step.
+    monitor.reset()
+    feed(monitor, [(APPROACH, base, STILL)] * 3)
+    assert monitor.record()["carry"] is None
+    feed(monitor, [(GRASP, base, STILL)] * 2)
+    assert monitor.record()["carry"] == {"hold_lost_s": None, "held_s": pytest.approx(0.2), "carried_m": 0.0}
+
+
+def test_what_followed_the_grasps_is_counted_per_outcome():
+    def record(transport_s, lost_s, held_s, carried_m):
+        carry = {"hold_lost_s": lost_s, "held_s": held_s, "carried_m": carried_m}
+        return {"stage_times_s": {"grasp": 3.0, "transport": transport_s}, "carry": carry}
+
+    records = [
+        record(4.0, 7.0, 4.0, 0.2),  # carried and set down: transported
+        record(None, 4.0, 1.0, 0.01),  # dropped after 1 s
+        record(None, 5.0, 2.0, 0.03),  # dropped after 2 s
+        record(None, None, 6.0, 0.002),  # held to the end, never carried
+        {"stage_times_s": {"grasp": None, "transport": None}, "carry": None},  # never grasped
+        {"stage_times_s": {"grasp": None}},  # an older record without the field
+    ]
+    summary = carry_outcomes(records)
+    assert summary == {"grasped": 4, "transported": 1, "lost": 2, "held_to_end": 1,
+                       "lost_after_s": 1.5, "carried_mm": pytest.approx(10.0)}  # fmt: skip
+    assert carry_lines({"model": summary})[-1] == "| model | 4 | 1 | 2 | 1.5 | 1 | 10 |"
+    assert carry_outcomes(records[4:])["grasped"] == 0 and carry_lines({"model": carry_outcomes([])}) == []
 
 
 def test_perturbations_are_seeded_start_at_their_trigger_and_spread_the_push():

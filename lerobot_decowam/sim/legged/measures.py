@@ -23,6 +23,10 @@ simulator exposes at every control step (`docs/closed_loop_measures.md` has the 
   often it closes (opening past halfway back to fully open in between): a grasp that misses the
   cube and one that closes on it and never lifts it both end before the grasp stage, and tell
   different stories.
+- **carry**: from the grasp on, whether and when the hold is first lost (the cube no longer
+  touched and lifted: dropped, knocked away, or set down), how long it was held until then, and
+  how far the cube moved across the table from where it was grasped while held: a grasp that
+  never reaches the transport stage was either lost or held without being carried.
 
 Stages are ordered and cumulative (`progress.StageTracker`); success is the last of them, so
 the env's `is_success` and every table agree.
@@ -142,6 +146,9 @@ class EpisodeMonitor:
         self.closures = 0
         self.first_closure: tuple[float, tuple[float, float, float]] | None = None
         self._closed = False
+        self.grasp_xy: np.ndarray | None = None  # where the cube was when the grasp stage was reached
+        self.hold_lost_step: int | None = None
+        self.carried = 0.0
 
     def update_gripper(self, opening: float, tcp: np.ndarray, cube: np.ndarray, base: np.ndarray) -> None:
         """Feed the gripper's `opening` (1 open, 0 closed) and the world positions of its centre point
@@ -170,6 +177,13 @@ class EpisodeMonitor:
             self.phases["grasp"] = _Phase(base)
         if before <= PLACEMENT < reached:
             self.phases["place"] = _Phase(base)
+        if before <= GRASP < reached:
+            self.grasp_xy = np.array(cube_xy[:2], dtype=float)
+        if self.grasp_xy is not None and self.hold_lost_step is None:
+            if conditions[GRASP]:  # judged alone: touched and lifted now
+                self.carried = max(self.carried, float(np.linalg.norm(np.asarray(cube_xy[:2]) - self.grasp_xy)))
+            else:
+                self.hold_lost_step = step
         # A phase takes drift until the stage that ends it is reached, that step included.
         if "grasp" in self.phases and before <= GRASP:
             self.phases["grasp"].update(base)
@@ -198,6 +212,14 @@ class EpisodeMonitor:
     def seconds(self, step: int | None) -> float | None:
         return None if step is None else step / self.control_hz
 
+    def _carry(self, grasp_s: float | None) -> dict | None:
+        """The hold from the grasp on (see the module's `carry`); None without a grasp."""
+        if grasp_s is None:
+            return None
+        lost_s = self.seconds(self.hold_lost_step)
+        end_s = lost_s if lost_s is not None else self.seconds(self.stages.steps)
+        return {"hold_lost_s": lost_s, "held_s": end_s - grasp_s, "carried_m": self.carried}
+
     def record(self) -> dict:
         """The episode's measures, JSON-ready (times in seconds since the reset)."""
         stage_times = {stage: self.seconds(step) for stage, step in zip(STAGES, self.stages.first_step, strict=True)}
@@ -219,5 +241,6 @@ class EpisodeMonitor:
             "closures": self.closures,
             "first_closure_time_s": None if self.first_closure is None else self.first_closure[0],
             "first_closure_tcp_from_cube": None if self.first_closure is None else list(self.first_closure[1]),
+            "carry": self._carry(stage_times["grasp"]),
             "measure_options": asdict(self.options),
         }

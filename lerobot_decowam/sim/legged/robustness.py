@@ -118,6 +118,26 @@ def grasp_attempts(records: list[dict]) -> dict[str, float | int | None]:
     }
 
 
+def carry_outcomes(records: list[dict]) -> dict[str, float | int | None]:
+    """What followed each grasp: in how many episodes the transport stage was reached, and of the
+    others in how many the hold was lost (after a median `held_s`) or kept to the episode's end,
+    with how far the cube was carried (median, mm) in those.
+
+    Records without the carry field (older evaluations) count as episodes without a grasp.
+    """
+    grasped = [record for record in records if record.get("carry")]
+    stalled = [record for record in grasped if record["stage_times_s"].get("transport") is None]
+    lost = [record["carry"] for record in stalled if record["carry"]["hold_lost_s"] is not None]
+    return {
+        "grasped": len(grasped),
+        "transported": len(grasped) - len(stalled),
+        "lost": len(lost),
+        "held_to_end": len(stalled) - len(lost),
+        "lost_after_s": float(np.median([carry["held_s"] for carry in lost])) if lost else None,
+        "carried_mm": float(1000 * np.median([r["carry"]["carried_m"] for r in stalled])) if stalled else None,
+    }
+
+
 def robustness_rates(by_kind: dict[str, list[dict]]) -> dict[str, float | None]:
     """Table VII(b) for one model from its records per perturbation kind; `None` where not evaluated."""
     rates: dict[str, float | None] = dict.fromkeys(RATES)
@@ -190,12 +210,31 @@ def closure_lines(closures: dict[str, dict]) -> list[str]:
     return lines
 
 
+def carry_lines(carries: dict[str, dict]) -> list[str]:
+    """What followed each model's grasps, as markdown rows; none where no model grasped."""
+    grasped = {name: row for name, row in carries.items() if row["grasped"]}
+    if not grasped:
+        return []
+    lines = [
+        "| model | episodes with a grasp | transported | hold lost before the transport | after (s, median) "
+        "| held to the end, not transported | carried before failing (mm, median) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, row in grasped.items():
+        lines.append(
+            f"| {name} | {row['grasped']} | {row['transported']} | {row['lost']} | {_cell(row['lost_after_s'])} "
+            f"| {row['held_to_end']} | {_cell(row['carried_mm'], 0)} |"
+        )
+    return lines
+
+
 def markdown_tables(
     table_a: dict[str, dict],
     table_b: dict[str, dict],
     episodes: dict[str, dict[str, int]],
     docking: dict[str, dict],
     closures: dict[str, dict] | None = None,
+    carries: dict[str, dict] | None = None,
 ) -> str:
     lines = ["Table VII(a)", "", *table_a_lines(table_a, episodes), "", "Table VII(b)", ""]
     lines += table_b_lines(table_b, episodes)
@@ -205,6 +244,9 @@ def markdown_tables(
     closed = closure_lines(closures or {})
     if closed:
         lines += ["", "First closure of the gripper (its centre seen from the cube; medians)", "", *closed]
+    carried = carry_lines(carries or {})
+    if carried:
+        lines += ["", "After the grasp", "", *carried]
     return "\n".join(lines) + "\n"
 
 
@@ -217,9 +259,11 @@ def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> st
     episodes = {name: {kind: len(records) for kind, records in kinds.items()} for name, kinds in by_model.items()}
     docking = {name: docking_pose(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     closures = {name: grasp_attempts(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
-    text = markdown_tables(table_a, table_b, episodes, docking, closures)
+    carries = {name: carry_outcomes(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    text = markdown_tables(table_a, table_b, episodes, docking, closures, carries)
     (output / "measures.md").write_text(text)
-    tables = {"table_vii_a": table_a, "table_vii_b": table_b, "docking": docking, "first_closure": closures}
+    tables = {"table_vii_a": table_a, "table_vii_b": table_b, "docking": docking, "first_closure": closures,
+              "carry": carries}  # fmt: skip
     (output / "measures.json").write_text(json.dumps({"episodes": episodes, **tables}, indent=2))
     charted = {name: {r: row[r] or 0.0 for r in RATES} for name, row in table_b.items()}
     plot_stage_rates(charted, RATES, output / "measures.png", ylabel="success rate (%)")
