@@ -43,8 +43,9 @@ evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.n_action_steps=4`, `decowam_stage1_replan4`; `replan16`, `replan24`) or only after the whole chunk
 (`--policy.n_action_steps=48`, `open_loop`), fresh sampling noise for every chunk
 (`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`) or 20 denoising steps instead of
-10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's
-and Stage 2's checkpoints likewise (`decowam_stage1_control_open_loop`). `--models decowam_averaged`
+10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's,
+Stage 2's and the averages' checkpoints likewise (`decowam_stage1_control_open_loop`,
+`decowam_stage2_from_mean4_noise0`). `--models decowam_averaged`
 evaluates the mean weights of the last 4 checkpoints of each run of at least 4000 steps (`decowam_stage1_control_mean4`,
 `decowam-average-checkpoints`), a checkpoint at the run's steps, and Stage 2 on the averaged
 N-step backbone (`decowam_stage2_from_mean4`, against `decowam_stage1_control_mean4`). Each set of

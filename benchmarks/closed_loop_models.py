@@ -150,19 +150,20 @@ def decowam_models(
             "args": stage2,
             "backbone": f"decowam_stage1_mean{AVERAGED}",
         }
-    return {
+    trained = {
         "decowam_stage1": {"family": "decowam", "args": stage1},
         "decowam_stage1_control": control,
         "decowam_stage2": {"family": "decowam", "args": stage2, "backbone": "decowam_stage1"},
-        # Sampling variants: a trained model's checkpoint evaluated and replayed with other inference
-        # settings, no training of their own (`evaluates`); not in any family `make bench` runs.
-        **{
-            f"{base}_{variant}": {"family": "decowam_sampling", "evaluates": base, "policy": policy}
-            for base in ("decowam_stage1", "decowam_stage1_control", "decowam_stage2")
-            for variant, policy in SAMPLING_VARIANTS.items()
-        },
         **averaged,
     }
+    # Sampling variants: every trained model's checkpoint (an average's too) evaluated and replayed with
+    # other inference settings, no training of their own (`evaluates`); not in any family `make bench` runs.
+    variants = {
+        f"{base}_{variant}": {"family": "decowam_sampling", "evaluates": base, "policy": policy}
+        for base in trained
+        for variant, policy in SAMPLING_VARIANTS.items()
+    }
+    return {**trained, **variants}
 
 
 SCHEDULES = ("constant", "cosine")

@@ -68,6 +68,18 @@ def test_every_sampling_variant_names_a_trained_checkpoint(models):
                for spec in variants.values())  # fmt: skip
 
 
+def test_an_averaged_checkpoint_is_sampled_again_like_a_trained_one(models, monkeypatch, tmp_path):
+    monkeypatch.setattr(models, "MODELS", models.decowam_models("constant", models.RECIPE, 9000, 1000))
+    variant = models.MODELS["decowam_stage2_from_mean4_replan4"]
+    assert variant == {"family": "decowam_sampling", "evaluates": "decowam_stage2_from_mean4",
+                       "policy": {"n_action_steps": 4}}  # fmt: skip
+    # Its checkpoint is the average's, and the run whose steps it holds the average's source.
+    assert models.checkpoint(tmp_path, "decowam_stage1_mean4_noise0").parents[2] == tmp_path / "decowam_stage1_mean4"
+    assert models.run_of("decowam_stage1_mean4_noise0") == "decowam_stage1"
+    names = list(models.MODELS)
+    assert names.index("decowam_stage2_from_mean4") < names.index("decowam_stage2_from_mean4_replan4")
+
+
 def test_the_held_out_split_gets_the_experts_own_options_and_none_of_its_perturbations(models):
     options = models.DEMONSTRATIONS["pushed_coordinated"]
     assert models.expert_options(options) == ["--no-pauses", "--reach-within", "0.03"]
