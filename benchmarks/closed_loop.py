@@ -190,6 +190,9 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         (out / "checkpoints" / "last").symlink_to(step)
         timing.write_text(f"{elapsed:.0f}")
         return elapsed
+    for start in (spec.get("resume_from"), spec.get("backbone")):
+        if start is not None:  # the run this one resumes or starts from, also when it was not asked for
+            train(work, data, start, cache)
     splits = json.loads((data / "meta" / "armdog" / "splits.json").read_text())["splits"]
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
     common = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={data}", "--dataset.video_backend=pyav",

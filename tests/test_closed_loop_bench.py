@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from safetensors.torch import load_file, save_file
 
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "closed_loop.py"
 
@@ -162,3 +163,39 @@ def test_only_runs_that_save_enough_checkpoints_are_averaged(models):
     assert f"decowam_stage2_from_mean{models.AVERAGED}" not in built  # its backbone is not averaged
     built = models.decowam_models("constant", stage1_steps=9000, stage2_steps=4000)
     assert f"decowam_stage2_mean{models.AVERAGED}" in built and f"decowam_stage1_mean{models.AVERAGED}" in built
+
+
+def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, models, monkeypatch, tmp_path):
+    """`--models decowam_stage2_from_mean4` alone: Stage 1 first (the average's source and the control's
+    start), then its average, then Stage 2 on the average. `lerobot-train` is replaced by a writer of the
+    checkpoint a run leaves, so the order and the paths between the runs are what is checked."""
+    monkeypatch.setattr(models, "MODELS", models.decowam_models("constant", models.RECIPE, 4000, 1000))
+    monkeypatch.setattr(bench, "MODELS", models.MODELS)
+    data = tmp_path / "data"
+    (data / "meta" / "armdog").mkdir(parents=True)
+    (data / "meta" / "armdog" / "splits.json").write_text(json.dumps({"splits": {"train": {"episode_indices": [0]}}}))
+    commands: list[list[str]] = []
+
+    def lerobot_train(command: list[str], log: Path) -> None:
+        commands.append(command)
+        out = Path(next(arg for arg in command if arg.startswith("--output_dir=")).partition("=")[2])
+        steps = int(next(arg for arg in reversed(command) if arg.startswith("--steps=")).partition("=")[2])
+        for step in range(models.SAVE_FREQ, steps + 1, models.SAVE_FREQ):
+            folder = out / "checkpoints" / f"{step:06d}" / "pretrained_model"
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "train_config.json").write_text(json.dumps({"steps": step}))
+            (folder / "config.json").write_text(json.dumps({"type": "decowam"}))
+            save_file({"weight": torch.full((2,), float(step))}, folder / "model.safetensors")
+        last = out / "checkpoints" / "last"
+        last.unlink(missing_ok=True)
+        last.symlink_to(f"{steps:06d}")
+
+    monkeypatch.setattr(bench, "run", lerobot_train)
+    bench.train(tmp_path, data, "decowam_stage2_from_mean4")
+    outputs = [next(arg for arg in command if arg.startswith("--output_dir=")) for command in commands]
+    assert outputs == [f"--output_dir={tmp_path / name}" for name in ("decowam_stage1", "decowam_stage2_from_mean4")]
+    average = models.checkpoint(tmp_path, "decowam_stage1_mean4")
+    assert load_file(average / "model.safetensors")["weight"].tolist() == [2500.0, 2500.0]  # steps 1000-4000
+    assert f"--policy.backbone_path={average}" in commands[1]
+    bench.train(tmp_path, data, "decowam_stage1_control")  # resumes the Stage 1 that is now there
+    assert "--resume=true" in commands[2] and len(commands) == 3
