@@ -150,7 +150,7 @@ def decowam_models(
             "args": stage2,
             "backbone": f"decowam_stage1_mean{AVERAGED}",
         }
-    trained = {
+    models = {
         "decowam_stage1": {"family": "decowam", "args": stage1},
         "decowam_stage1_control": control,
         "decowam_stage2": {"family": "decowam", "args": stage2, "backbone": "decowam_stage1"},
@@ -160,10 +160,10 @@ def decowam_models(
     # other inference settings, no training of their own (`evaluates`); not in any family `make bench` runs.
     variants = {
         f"{base}_{variant}": {"family": "decowam_sampling", "evaluates": base, "policy": policy}
-        for base in trained
+        for base in models
         for variant, policy in SAMPLING_VARIANTS.items()
     }
-    return {**trained, **variants}
+    return {**models, **variants}
 
 
 SCHEDULES = ("constant", "cosine")

@@ -166,9 +166,9 @@ def test_only_runs_that_save_enough_checkpoints_are_averaged(models):
 
 
 def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, models, monkeypatch, tmp_path):
-    """`--models decowam_stage2_from_mean4` alone: Stage 1 first (the average's source and the control's
-    start), then its average, then Stage 2 on the average. `lerobot-train` is replaced by a writer of the
-    checkpoint a run leaves, so the order and the paths between the runs are what is checked."""
+    """`--models decowam_stage2_from_mean4` alone: Stage 1 first (the average's source), then its average,
+    then Stage 2 on the average; the control alone then resumes that Stage 1. `lerobot-train` is replaced
+    by a writer of the checkpoints a run leaves, so the order and the paths between the runs are checked."""
     monkeypatch.setattr(models, "MODELS", models.decowam_models("constant", models.RECIPE, 4000, 1000))
     monkeypatch.setattr(bench, "MODELS", models.MODELS)
     data = tmp_path / "data"
