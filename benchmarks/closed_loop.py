@@ -171,6 +171,9 @@ def fitted_vae(work: Path, data: Path, steps: int, image_size: str) -> Path:
     return out
 
 
+STARTS = ("averages", "resume_from", "backbone")  # the keys of a model spec that name another run
+
+
 def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float:
     """Train model `name` (skipped if its checkpoint exists), a DECOWAM run from `cache` where given;
     returns the training wall time in seconds."""
@@ -180,19 +183,18 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
     timing = work / f"{name}.train_seconds"
     if is_trained(work, name):
         return float(timing.read_text())
+    # The runs this one averages, resumes or starts from, first, also when they were not asked for.
+    starts = {key: train(work, data, spec[key], cache) for key in STARTS if key in spec}
     if "averages" in spec:
         from lerobot_decowam.weight_averaging import average_checkpoints, last_checkpoints
 
-        elapsed = train(work, data, spec["averages"], cache)  # seconds to average: its budget is the run's
+        elapsed = starts["averages"]  # seconds to average: its budget is the run's
         sources = last_checkpoints(work / spec["averages"], spec["last"])
         step = sources[-1].parent.name
         average_checkpoints(sources, out / "checkpoints" / step / "pretrained_model")
         (out / "checkpoints" / "last").symlink_to(step)
         timing.write_text(f"{elapsed:.0f}")
         return elapsed
-    for start in (spec.get("resume_from"), spec.get("backbone")):
-        if start is not None:  # the run this one resumes or starts from, also when it was not asked for
-            train(work, data, start, cache)
     splits = json.loads((data / "meta" / "armdog" / "splits.json").read_text())["splits"]
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
     common = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={data}", "--dataset.video_backend=pyav",
@@ -209,8 +211,7 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
         run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}",
              f"--output_dir={out}"], work / f"{name}.log")  # fmt: skip
-        elapsed = float((work / f"{spec['resume_from']}.train_seconds").read_text())
-        elapsed += time.perf_counter() - started
+        elapsed = starts["resume_from"] + time.perf_counter() - started
     else:
         extra = [f"--policy.backbone_path={checkpoint(work, spec['backbone'])}"] if "backbone" in spec else []
         if cache is not None and spec["family"] in DECOWAM_FAMILIES:
