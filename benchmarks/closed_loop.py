@@ -3,7 +3,7 @@
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked|pushed_no_pauses|
-         pushed_coordinated]
+         pushed_coordinated|pushed_dock_error_no_pauses]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
         [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS]
@@ -36,7 +36,8 @@ in half of them and grasp from there (`record --dock-error`), `pushed_dock_error
 `pushed_docked` pushes every base once, half on the way to the dock as `pushed` does and half
 just after docking, where the expert's arm makes up for the push; `pushed_no_pauses` is `pushed`
 without the expert's pauses (`record --no-pauses`), and `pushed_coordinated` that with the arm
-descending while the base docks (`record --reach-within 0.03`).
+descending while the base docks (`record --reach-within 0.03`); `pushed_dock_error_no_pauses` is
+`pushed_no_pauses` with the imperfect docks of `dock_error` as well.
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4, 16 or 24 actions

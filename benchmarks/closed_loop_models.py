@@ -62,6 +62,11 @@ PUSHED_NO_PAUSES = [*PUSHED, "--no-pauses"]
 # expert hovers over the cube while its base creeps the last 3 cm (about 0.7 s), and the no-pause
 # models docked and then hovered: one frame does not show whether the base has docked.
 PUSHED_COORDINATED = [*PUSHED_NO_PAUSES, "--reach-within", "0.03"]
+# The no-pause pushed demonstrations with the imperfect docks of DOCK_ERROR as well. Trained on the
+# pushed ones alone, the models' grasps land where their base docked: the gripper closes as far
+# past the cube as the base stopped short of the expert's docking pose, because no demonstration
+# shows the arm reaching from elsewhere.
+PUSHED_DOCK_ERROR_NO_PAUSES = [*PUSHED_NO_PAUSES, *DOCK_ERROR]
 DEMONSTRATIONS = {
     "clean": [],
     "recovery": RECOVERY,
@@ -71,6 +76,7 @@ DEMONSTRATIONS = {
     "pushed_docked": PUSHED_TWICE,
     "pushed_no_pauses": PUSHED_NO_PAUSES,
     "pushed_coordinated": PUSHED_COORDINATED,
+    "pushed_dock_error_no_pauses": PUSHED_DOCK_ERROR_NO_PAUSES,
 }
 # The options that change the expert itself, with their number of values: the held-out split is
 # recorded with them too, unperturbed.

@@ -85,6 +85,8 @@ def test_the_held_out_split_gets_the_experts_own_options_and_none_of_its_perturb
     options = models.DEMONSTRATIONS["pushed_coordinated"]
     assert models.expert_options(options) == ["--no-pauses", "--reach-within", "0.03"]
     assert models.expert_options(models.DEMONSTRATIONS["pushed"]) == []
+    # A docking error is the expert's, but drawn per episode like a perturbation: the split has none.
+    assert models.expert_options(models.DEMONSTRATIONS["pushed_dock_error_no_pauses"]) == ["--no-pauses"]
 
 
 def test_a_resumed_run_from_a_checkpoint_not_evaluated_here_starts_from_its_curve(results, monkeypatch, tmp_path):
