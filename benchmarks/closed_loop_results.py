@@ -255,18 +255,25 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     lines = ["", *table, ""]
     measures = work / "measures.json"
     if measures.is_file():  # Table VII(b) from the env's episode records, with the perturbed evaluations
-        from lerobot_decowam.sim.legged.robustness import carry_lines, closure_lines, table_b_lines
+        from lerobot_decowam.sim.legged.robustness import carry_lines, closure_lines, reach_lines, table_b_lines
 
         tables = json.loads(measures.read_text())
         lines += [*table_b_lines(tables["table_vii_b"], tables["episodes"]), ""]
         closed = closure_lines(tables.get("first_closure", {}))
         if closed:
             lines += ["First closure of the gripper (its centre seen from the cube; medians):", "", *closed, ""]
+        made_up = reach_lines(tables.get("reach", {}))
+        if made_up:
+            lines += ["Docking error made up by the arm at the first closure (100: all of it, 0: none):", "",
+                      *made_up, ""]  # fmt: skip
         carried = carry_lines(tables.get("carry", {}))
         if carried:
             lines += ["After the grasp:", "", *carried, ""]
     progress = publish(work / "stage_progress.png", f"{prefix}_stage_progress.png")
     lines += [f"![stage progress]({FIGURES_LINK}/{progress.name})", ""]
+    if (work / "reach.png").is_file():
+        reach = publish(work / "reach.png", f"{prefix}_reach.png")
+        lines += [f"![first closure against docking pose]({FIGURES_LINK}/{reach.name})", ""]
     shown: set[str] = set()  # a sampling variant replays its model's checkpoint: the same curves, shown once
     for name in names:
         curve = work / f"{name}_curves.png"

@@ -73,6 +73,26 @@ def plot_stage_rates(
     return Path(path)
 
 
+def plot_reach(points: dict[str, np.ndarray], path: str | Path) -> Path:
+    """Where each model's gripper first closed against where its base docked, ahead and to the side:
+    one panel per axis, the cube's offset from the docked base (m) against the gripper's centre
+    seen from the cube (mm); `points` are `reach.reach_points` rows per model. A flat cloud is an
+    arm that reaches for the cube, a slope of -1 one that replays a single reach."""
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+    for axis, (ax, name) in enumerate(zip(axes, ("ahead", "side"), strict=True)):
+        for model, rows in points.items():
+            if len(rows):
+                ax.scatter(rows[:, axis], 1000 * rows[:, 2 + axis], s=14, label=model)
+        ax.axhline(0.0, color="grey", lw=0.8)
+        ax.set_xlabel(f"cube {name} of the docked base (m)")
+        ax.set_ylabel(f"closure {name} of the cube (mm)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
 def plot_learning_curves(
     steps: Sequence[int],
     replayed: dict[str, Sequence[float]],

@@ -9,7 +9,8 @@ from lerobot_decowam.sim.legged.errors import SimOptionError
 from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, cube_from_base, in_reach
 from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
 from lerobot_decowam.sim.legged.progress import STAGES
-from lerobot_decowam.sim.legged.robustness import carry_lines, carry_outcomes, grasp_attempts
+from lerobot_decowam.sim.legged.reach import made_up, reach_points
+from lerobot_decowam.sim.legged.robustness import carry_lines, carry_outcomes, grasp_attempts, reach_lines
 
 OPTIONS = MeasureOptions()
 STILL, MOVING = np.zeros(3), np.array([0.2, 0.0, 0.0])
@@ -134,6 +135,30 @@ def test_first_closures_are_summarised_across_the_table_and_above_the_cube():
     assert summary["across_mm"] == pytest.approx(12.0) and summary["above_mm"] == pytest.approx(30.0)
     assert summary["near_pct"] == pytest.approx(200 / 3) and summary["near_lifted_pct"] == 50.0
     assert grasp_attempts(records[3:])["closed"] == 0
+
+
+def test_the_share_of_the_docking_error_the_arm_makes_up_is_one_plus_the_slope_of_closure_on_dock():
+    def record(dock, closure):
+        return {"dock_offset": [*dock, 0.0], "first_closure_tcp_from_cube": [*closure, 0.04]}
+
+    docks = [(0.85, -0.02), (0.86, 0.0), (0.87, 0.01), (0.88, 0.03)]
+    # The arm replays one reach ahead (the closure lands as far past the cube as the base stopped
+    # short of 0.87 m) and reaches for the cube across: none made up ahead, all of it to the side.
+    replayed = [record(dock, (0.87 - dock[0], 0.002)) for dock in docks]
+    assert made_up(replayed) == {"episodes": 4, "ahead_pct": pytest.approx(0.0, abs=1e-9),
+                                 "side_pct": pytest.approx(100.0)}  # fmt: skip
+    half = [record(dock, (0.5 * (0.87 - dock[0]), -0.5 * dock[1])) for dock in docks]
+    assert made_up(half)["ahead_pct"] == pytest.approx(50.0) and made_up(half)["side_pct"] == pytest.approx(50.0)
+    # Closures far from the cube, and episodes that never docked or closed, are not fitted.
+    others = [record((0.86, 0.0), (0.0, 0.12)), {"dock_offset": None, "first_closure_tcp_from_cube": [0, 0, 0]},
+              {"dock_offset": [0.86, 0.0, 0.0], "first_closure_tcp_from_cube": None}]  # fmt: skip
+    assert reach_points(half + others).shape == (4, 5)
+    # Docks that do not spread along an axis, or fewer than 3 episodes, leave nothing to fit.
+    still = [record((0.86 + 0.01 * i, 0.0), (0.0, 0.0)) for i in range(3)]
+    assert made_up(still)["side_pct"] is None and made_up(still)["ahead_pct"] == pytest.approx(100.0)
+    assert made_up(replayed[:2]) == {"episodes": 2, "ahead_pct": None, "side_pct": None}
+    assert reach_lines({"model": made_up(half)})[-1] == "| model | 4 | 50 | 50 |"
+    assert reach_lines({"model": made_up([])}) == []
 
 
 def test_the_carry_keeps_how_long_the_cube_was_held_and_how_far_it_moved_from_the_grasp():

@@ -210,6 +210,18 @@ def closure_lines(closures: dict[str, dict]) -> list[str]:
     return lines
 
 
+def reach_lines(reach: dict[str, dict]) -> list[str]:
+    """How much of each model's docking error its arm made up at the first closure, as markdown
+    rows (`reach.made_up`); none where no model has a closure to fit."""
+    fitted = {name: row for name, row in reach.items() if row["episodes"]}
+    if not fitted:
+        return []
+    lines = ["| model | episodes | made up ahead (%) | made up to the side (%) |", "|---|---:|---:|---:|"]
+    for name, row in fitted.items():
+        lines.append(f"| {name} | {row['episodes']} | {_cell(row['ahead_pct'], 0)} | {_cell(row['side_pct'], 0)} |")
+    return lines
+
+
 def carry_lines(carries: dict[str, dict]) -> list[str]:
     """What followed each model's grasps, as markdown rows; none where no model grasped."""
     grasped = {name: row for name, row in carries.items() if row["grasped"]}
@@ -235,6 +247,7 @@ def markdown_tables(
     docking: dict[str, dict],
     closures: dict[str, dict] | None = None,
     carries: dict[str, dict] | None = None,
+    reach: dict[str, dict] | None = None,
 ) -> str:
     lines = ["Table VII(a)", "", *table_a_lines(table_a, episodes), "", "Table VII(b)", ""]
     lines += table_b_lines(table_b, episodes)
@@ -244,6 +257,9 @@ def markdown_tables(
     closed = closure_lines(closures or {})
     if closed:
         lines += ["", "First closure of the gripper (its centre seen from the cube; medians)", "", *closed]
+    made_up = reach_lines(reach or {})
+    if made_up:
+        lines += ["", "Docking error made up by the arm at the first closure (100: all of it, 0: none)", "", *made_up]
     carried = carry_lines(carries or {})
     if carried:
         lines += ["", "After the grasp", "", *carried]
@@ -251,8 +267,9 @@ def markdown_tables(
 
 
 def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> str:
-    """`measures.{md,json,png}` in `output` from each model's records per perturbation kind."""
-    from ...evaluation.plots import plot_stage_rates
+    """`measures.{md,json,png}` and `reach.png` in `output` from each model's records per perturbation kind."""
+    from ...evaluation.plots import plot_reach, plot_stage_rates
+    from .reach import made_up, reach_points
 
     table_a = {name: completion(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     table_b = {name: robustness_rates(kinds) for name, kinds in by_model.items()}
@@ -260,11 +277,15 @@ def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> st
     docking = {name: docking_pose(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     closures = {name: grasp_attempts(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     carries = {name: carry_outcomes(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
-    text = markdown_tables(table_a, table_b, episodes, docking, closures, carries)
+    reach = {name: made_up(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    text = markdown_tables(table_a, table_b, episodes, docking, closures, carries, reach)
     (output / "measures.md").write_text(text)
     tables = {"table_vii_a": table_a, "table_vii_b": table_b, "docking": docking, "first_closure": closures,
-              "carry": carries}  # fmt: skip
+              "carry": carries, "reach": reach}  # fmt: skip
     (output / "measures.json").write_text(json.dumps({"episodes": episodes, **tables}, indent=2))
     charted = {name: {r: row[r] or 0.0 for r in RATES} for name, row in table_b.items()}
     plot_stage_rates(charted, RATES, output / "measures.png", ylabel="success rate (%)")
+    points = {name: reach_points(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    if any(len(p) for p in points.values()):
+        plot_reach(points, output / "reach.png")
     return text
