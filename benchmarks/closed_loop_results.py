@@ -255,10 +255,20 @@ def update_benchmarks_md(work: Path, names: list[str], curves: dict, task: str, 
     lines = ["", *table, ""]
     measures = work / "measures.json"
     if measures.is_file():  # Table VII(b) from the env's episode records, with the perturbed evaluations
-        from lerobot_decowam.sim.legged.robustness import carry_lines, closure_lines, reach_lines, table_b_lines
+        from lerobot_decowam.sim.legged.robustness import (
+            approach_lines,
+            carry_lines,
+            closure_lines,
+            reach_lines,
+            table_b_lines,
+        )
 
         tables = json.loads(measures.read_text())
         lines += [*table_b_lines(tables["table_vii_b"], tables["episodes"]), ""]
+        starts = approach_lines(tables.get("approach_by_start", {}))
+        if starts:
+            lines += ["By where the cube started across the table from the base (episodes / approach % / success %):",
+                      "", *starts, ""]  # fmt: skip
         closed = closure_lines(tables.get("first_closure", {}))
         if closed:
             lines += ["First closure of the gripper (its centre seen from the cube; medians):", "", *closed, ""]

@@ -71,6 +71,7 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     # One docked closure cannot show how much of a docking error the arm makes up, but is plotted.
     assert tables["reach"]["expert"] == {"episodes": 1, "ahead_pct": None, "side_pct": None}
     assert (out / "reach.png").stat().st_size > 0
+    assert sum(side["episodes"] for side in tables["approach_by_start"]["expert"].values()) == 1
     text = (out / "measures.md").read_text()
     assert "Docking pose" in text and "First closure of the gripper" in text
     assert "| expert | 100.0 | 100.0 | 100.0 | 100.0 | 1 / 1 / 1 |" in text  # each rate with the episodes it counts

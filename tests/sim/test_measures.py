@@ -5,12 +5,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lerobot_decowam.sim.legged.approach import SIDE_M, approach_by_side, start_side
 from lerobot_decowam.sim.legged.errors import SimOptionError
+from lerobot_decowam.sim.legged.layout import VARIANTS, sample_layout
 from lerobot_decowam.sim.legged.measures import EpisodeMonitor, MeasureOptions, cube_from_base, in_reach
 from lerobot_decowam.sim.legged.perturbation import Perturbation, PerturbationOptions
 from lerobot_decowam.sim.legged.progress import STAGES
 from lerobot_decowam.sim.legged.reach import made_up, reach_points
-from lerobot_decowam.sim.legged.robustness import carry_lines, carry_outcomes, grasp_attempts, reach_lines
+from lerobot_decowam.sim.legged.robustness import (
+    approach_lines,
+    carry_lines,
+    carry_outcomes,
+    grasp_attempts,
+    reach_lines,
+)
 
 OPTIONS = MeasureOptions()
 STILL, MOVING = np.zeros(3), np.array([0.2, 0.0, 0.0])
@@ -159,6 +167,34 @@ def test_the_share_of_the_docking_error_the_arm_makes_up_is_one_plus_the_slope_o
     assert made_up(replayed[:2]) == {"episodes": 2, "ahead_pct": None, "side_pct": None}
     assert reach_lines({"model": made_up(half)})[-1] == "| model | 4 | 50 | 50 |"
     assert reach_lines({"model": made_up([])}) == []
+
+
+def test_approach_and_success_are_split_by_where_the_cube_started_across_the_table():
+    def record(seed, approached, success=False, variant="short"):
+        return {"seed": seed, "variant": variant, "stage_times_s": {"approach": 2.0 if approached else None},
+                "success": success}  # fmt: skip
+
+    seeds = range(1000, 1040)
+    across = {}
+    for seed in seeds:
+        layout = sample_layout(np.random.default_rng(seed), VARIANTS["short"])
+        across[seed] = layout.cube[1] - layout.base[1]
+    # A base that reaches the cube only when it starts on the cube's right (the cube to its left).
+    records = [record(seed, approached=across[seed] >= SIDE_M, success=across[seed] >= 0.1) for seed in seeds]
+    rates = approach_by_side(records)
+    lefts = sum(a >= SIDE_M for a in across.values())
+    rights = sum(a <= -SIDE_M for a in across.values())
+    assert lefts and rights and rates["left"]["episodes"] == lefts and rates["right"]["episodes"] == rights
+    assert rates["left"]["approach_pct"] == 100.0 and rates["right"]["approach_pct"] == 0.0
+    assert rates["ahead"]["approach_pct"] == 0.0 and rates["ahead"]["episodes"] == 40 - lefts - rights
+    assert rates["left"]["success_pct"] == pytest.approx(100 * sum(a >= 0.1 for a in across.values()) / lefts)
+    # The near variant starts within 2 cm of the cube's line: every episode is ahead, none to a side.
+    assert {start_side(record(seed, True, variant="near")) for seed in seeds} == {"ahead"}
+    empty = approach_by_side([record(1, True, variant="near")])
+    assert empty["left"] == {"episodes": 0, "approach_pct": None, "success_pct": None}
+    assert approach_lines({"m": empty})[-1] == "| m | 0 /  /  | 1 / 100 / 0 | 0 /  /  |"
+    with pytest.raises(ValueError, match="variant 'far'; expected one of"):
+        start_side(record(1, True, variant="far"))
 
 
 def test_the_carry_keeps_how_long_the_cube_was_held_and_how_far_it_moved_from_the_grasp():

@@ -210,6 +210,23 @@ def closure_lines(closures: dict[str, dict]) -> list[str]:
     return lines
 
 
+def approach_lines(approach: dict[str, dict]) -> list[str]:
+    """Each model's approach and success by where the cube started (`approach.approach_by_side`), as
+    markdown rows of episodes / approach (%) / success (%) per side; none without episodes."""
+    from .approach import SIDE_M, SIDES
+
+    if not approach:
+        return []
+    far = f"{100 * SIDE_M:.0f} cm"
+    heads = {"right": f"right, {far} or more", "ahead": f"within {far}", "left": f"left, {far} or more"}
+    lines = ["| model | " + " | ".join(heads[side] for side in SIDES) + " |", "|---|" + "---:|" * len(SIDES)]
+    for name, sides in approach.items():
+        cells = [f"{row['episodes']} / {_cell(row['approach_pct'], 0)} / {_cell(row['success_pct'], 0)}"
+                 for row in (sides[side] for side in SIDES)]  # fmt: skip
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def reach_lines(reach: dict[str, dict]) -> list[str]:
     """How much of each model's docking error its arm made up at the first closure, as markdown
     rows (`reach.made_up`); none where no model has a closure to fit."""
@@ -248,9 +265,14 @@ def markdown_tables(
     closures: dict[str, dict] | None = None,
     carries: dict[str, dict] | None = None,
     reach: dict[str, dict] | None = None,
+    approach: dict[str, dict] | None = None,
 ) -> str:
     lines = ["Table VII(a)", "", *table_a_lines(table_a, episodes), "", "Table VII(b)", ""]
     lines += table_b_lines(table_b, episodes)
+    starts = approach_lines(approach or {})
+    if starts:
+        lines += ["", "By where the cube started across the table from the base (episodes / approach % / success %)",
+                  "", *starts]  # fmt: skip
     docked = docking_lines(docking)
     if docked:
         lines += ["", "Docking pose (the cube seen from the docked base)", "", *docked]
@@ -269,6 +291,7 @@ def markdown_tables(
 def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> str:
     """`measures.{md,json,png}` and `reach.png` in `output` from each model's records per perturbation kind."""
     from ...evaluation.plots import plot_reach, plot_stage_rates
+    from .approach import approach_by_side
     from .reach import made_up, reach_points
 
     table_a = {name: completion(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
@@ -278,10 +301,11 @@ def write_tables(by_model: dict[str, dict[str, list[dict]]], output: Path) -> st
     closures = {name: grasp_attempts(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     carries = {name: carry_outcomes(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
     reach = {name: made_up(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
-    text = markdown_tables(table_a, table_b, episodes, docking, closures, carries, reach)
+    approach = {name: approach_by_side(kinds["none"]) for name, kinds in by_model.items() if kinds.get("none")}
+    text = markdown_tables(table_a, table_b, episodes, docking, closures, carries, reach, approach)
     (output / "measures.md").write_text(text)
     tables = {"table_vii_a": table_a, "table_vii_b": table_b, "docking": docking, "first_closure": closures,
-              "carry": carries, "reach": reach}  # fmt: skip
+              "carry": carries, "reach": reach, "approach_by_start": approach}  # fmt: skip
     (output / "measures.json").write_text(json.dumps({"episodes": episodes, **tables}, indent=2))
     charted = {name: {r: row[r] or 0.0 for r in RATES} for name, row in table_b.items()}
     plot_stage_rates(charted, RATES, output / "measures.png", ylabel="success rate (%)")
