@@ -48,7 +48,8 @@ demo: install
 # pushed off its way to the docking pose and driven back, `DEMONSTRATIONS=dock_error` the expert docking
 # off its docking pose and grasping from there, `DEMONSTRATIONS=pushed_docked` the base pushed once,
 # before or just after it docked, `DEMONSTRATIONS=pushed_no_pauses` the pushed ones without the expert's
-# pauses; `SCHEDULE=cosine` decays DECOWAM's learning rate. Every model is also
+# pauses, `DEMONSTRATIONS=pushed_dock_error_no_pauses` those with imperfect docks as well;
+# `SCHEDULE=cosine` decays DECOWAM's learning rate. Every model is also
 # evaluated with the base pushed and with the cube taken (Table VII(b)); `PERTURBATIONS=` skips those.
 # `BENCH_ARGS` passes more options (`--stage1-steps 15000`, `--set 'image_size=[96,256]'`, `--data DIR`).
 MODEL ?= decowam,act,diffusion
