@@ -76,6 +76,11 @@ def test_the_expert_recovers_from_a_push_while_grasping_and_from_losing_the_cube
     assert "Docking pose" in text and "First closure of the gripper" in text
     assert "| expert | 100.0 | 100.0 | 100.0 | 100.0 | 1 / 1 / 1 |" in text  # each rate with the episodes it counts
     capsys.readouterr()
+    # A record whose variant this version does not know is one sentence, not a traceback.
+    path = tmp_path / "nominal" / "episodes" / f"seed_{SEED:06d}.json"
+    path.write_text(json.dumps({**nominal, "variant": "far"}))
+    assert progress_main([evals[0], "--output", str(tmp_path / "unknown")]) == 2
+    assert "has variant 'far'; expected one of" in capsys.readouterr().err
 
 
 def test_env_options_are_checked_as_lerobot_eval_checks_them(tmp_path, capsys):

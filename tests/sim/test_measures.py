@@ -195,6 +195,10 @@ def test_approach_and_success_are_split_by_where_the_cube_started_across_the_tab
     assert approach_lines({"m": empty})[-1] == "| m | 0 /  /  | 1 / 100 / 0 | 0 /  /  |"
     with pytest.raises(ValueError, match="variant 'far'; expected one of"):
         start_side(record(1, True, variant="far"))
+    # An unseeded episode, or an older record without its variant, has no start to split by.
+    unseeded = {**record(1, True), "seed": None}
+    assert start_side(unseeded) is None and start_side({"seed": 3}) is None
+    assert sum(side["episodes"] for side in approach_by_side([unseeded, *records[:3]]).values()) == 3
 
 
 def test_the_carry_keeps_how_long_the_cube_was_held_and_how_far_it_moved_from_the_grasp():

@@ -18,9 +18,12 @@ SIDE_M = 0.05  # a cube this far or farther across the table from the base's sta
 SIDES = ("right", "ahead", "left")
 
 
-def start_side(record: dict) -> str:
+def start_side(record: dict) -> str | None:
     """Where the cube of a recorded episode started across the table from the base: `right` (world
-    -y) or `left` (+y) by at least `SIDE_M`, else `ahead`."""
+    -y) or `left` (+y) by at least `SIDE_M`, else `ahead`; None for a record without its seed or
+    variant (an episode the env did not seed, or an older record)."""
+    if record.get("seed") is None or record.get("variant") is None:
+        return None
     if record["variant"] not in VARIANTS:
         raise ValueError(f"episode record of seed {record['seed']} has variant {record['variant']!r}; "
                          f"expected one of {sorted(VARIANTS)}.")  # fmt: skip
@@ -31,10 +34,11 @@ def start_side(record: dict) -> str:
 
 def approach_by_side(records: list[dict]) -> dict[str, dict[str, float | int | None]]:
     """Per start side (`SIDES`): its episodes and the share (%) of them that reached the approach
-    stage and that succeeded; None where a side has no episode."""
+    stage and that succeeded; None where a side has no episode. Records without a start are left out."""
     by_side: dict[str, list[dict]] = {side: [] for side in SIDES}
     for record in records:
-        by_side[start_side(record)].append(record)
+        if (side := start_side(record)) is not None:
+            by_side[side].append(record)
     rates = {}
     for side, group in by_side.items():
         approached = [r for r in group if r["stage_times_s"].get("approach") is not None]

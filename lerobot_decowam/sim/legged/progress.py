@@ -133,7 +133,11 @@ def main(argv: list[str] | None = None) -> int:
     if by_model:
         from .robustness import write_tables
 
-        print(write_tables(by_model, args.output))
+        try:
+            print(write_tables(by_model, args.output))
+        except ValueError as exc:  # a record this version cannot read back, in one sentence
+            print(f"progress: {exc}", file=sys.stderr)
+            return 2
     return 0
 
 
