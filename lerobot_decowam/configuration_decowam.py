@@ -18,6 +18,9 @@ from .cameras import is_camera_key
 from .interface import INTERFACE_FIELDS, Interface, interface_from_dataset, interface_from_features
 from .presets import get_preset
 
+# The sides every encoded frame needs: the sampler's check (`DecowamWorldModel._prepare`).
+VAE_FRAME_MULTIPLE = 16
+
 logger = logging.getLogger(__name__)
 
 
@@ -104,6 +107,12 @@ class DecowamConfig(FastWAMConfig):
     # Training only: the fraction of samples whose whole state the backbone does not see (set to 0),
     # so that it also learns to act from its cameras alone.
     state_dropout: float = 0.0
+
+    # Each camera's frames encoded by the VAE on their own, their latents then placed side by side as
+    # the joint frame's would be. Encoding the side-by-side frame instead lets the VAE's receptive
+    # field carry one camera into the latent columns of its neighbour (at the `tiny` preset's 64x64
+    # cameras, a whole latent column of four).
+    encode_cameras_separately: bool = False
 
     # Filled from the preset when left unset.
     image_size: tuple[int, int] | None = None
@@ -338,6 +347,7 @@ class DecowamConfig(FastWAMConfig):
         self._validate_widths()
         self._validate_channel_roles()
         self._validate_state_hiding()
+        self._validate_camera_encoding()
 
     def _validate_schedule(self) -> None:
         if self.scheduler_decay_steps is None:
@@ -419,6 +429,22 @@ class DecowamConfig(FastWAMConfig):
             raise ValueError(
                 f"`hidden_state_indices` {hidden} hides the whole state; leave it out with `proprio_dim=0` instead."
             )
+
+    def _validate_camera_encoding(self) -> None:
+        cameras = len(self.image_features)
+        if not self.encode_cameras_separately or cameras < 2:
+            return
+        width = int(self.image_size[1]) // cameras
+        if width % VAE_FRAME_MULTIPLE:
+            raise ValueError(
+                f"`encode_cameras_separately` encodes each of the {cameras} cameras at {width} pixels wide "
+                f"(`image_size` {list(self.image_size)}), which must be a multiple of {VAE_FRAME_MULTIPLE}."
+            )
+
+    @property
+    def camera_views(self) -> int:
+        """How many camera frames the VAE encodes apart in each side-by-side frame (1: the whole frame)."""
+        return len(self.image_features) if self.encode_cameras_separately and self.image_features else 1
 
     @property
     def observation_delta_indices(self) -> list[int] | None:

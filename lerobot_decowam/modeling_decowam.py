@@ -107,6 +107,7 @@ class DecowamPolicy(FastWAMPolicy):
             state_channels=config.proprio_dim,
             hidden_state_channels=config.hidden_state_indices,
             state_dropout=config.state_dropout,
+            camera_views=config.camera_views,
             device=device,
             torch_dtype=dtype,
             video_train_shift=float(config.video_scheduler["train_shift"]),

@@ -50,9 +50,11 @@ class DecowamWorldModel(FastWAM):
         state_channels: int | None = None,
         hidden_state_channels: Sequence[int] = (),
         state_dropout: float = 0.0,
+        camera_views: int = 1,
         **fastwam_kwargs: Any,
     ) -> None:
         super().__init__(**fastwam_kwargs)
+        self.camera_views = int(camera_views)
         self.hidden_state_channels = [int(i) for i in hidden_state_channels]
         self.state_dropout = float(state_dropout)
         self.paths = paths.to(self.device)
@@ -154,9 +156,19 @@ class DecowamWorldModel(FastWAM):
             self._cached_latents = None
 
     def _encode_video_latents(self, video_tensor, *args, **kwargs):
+        """Latents `[B, C, T', h, w]` of `video_tensor [B, 3, T, H, W]`, each of `camera_views`
+        side-by-side cameras encoded on its own where there are several."""
         if self._cached_latents is not None:
             return self._cached_latents
-        return super()._encode_video_latents(video_tensor, *args, **kwargs)
+        if self.camera_views == 1:
+            return super()._encode_video_latents(video_tensor, *args, **kwargs)
+        views = video_tensor.chunk(self.camera_views, dim=-1)
+        return torch.cat([super(DecowamWorldModel, self)._encode_video_latents(v, *args, **kwargs) for v in views], -1)
+
+    def _decode_video(self, latents: torch.Tensor) -> torch.Tensor:
+        """Frames `[B, 3, T, H, W]` in [-1, 1] of `latents`, each camera's decoded as it was encoded."""
+        views = latents.chunk(self.camera_views, dim=-1)
+        return torch.cat([self.vae.decode(view) for view in views], dim=-1)
 
     # ---- data narrower than the backbone ------------------------------------------------------
 
@@ -399,7 +411,7 @@ class DecowamWorldModel(FastWAM):
             video = self.infer_video_scheduler.step(flows["video"], d_video, video)
             actions = self.infer_action_scheduler.step(self._known_padding(flow_action, noise), d_action, actions)
             video[:, :, :1] = first_latents
-        frames = self.vae.decode(video).float()  # [B, 3, T, H, W] in [-1, 1]
+        frames = self._decode_video(video).float()  # [B, 3, T, H, W] in [-1, 1]
         frames = ((frames + 1.0) / 2.0).clamp(0.0, 1.0).permute(0, 2, 1, 3, 4)
         return frames, actions[..., : self.action_channels].float()
 

@@ -47,6 +47,10 @@ def dataset_fingerprint(root: str | Path) -> str:
     return digest.hexdigest()
 
 
+# What a key without the entry was built with.
+KEY_DEFAULTS = {"camera_views": 1}
+
+
 def cache_key(config, dataset_root: str | Path) -> dict:
     """Everything the cached latents depend on, as JSON-friendly values.
 
@@ -55,7 +59,10 @@ def cache_key(config, dataset_root: str | Path) -> dict:
     """
     pinned = config.vae_sha256 is not None
     source = config.vae_model_id if config.vae_kind == "pretrained" and not pinned else None
+    # Only a separate encoding adds its entry (`KEY_DEFAULTS`), so caches built before it keep their keys.
+    views = {"camera_views": config.camera_views} if config.camera_views > 1 else {}
     return {
+        **views,
         "vae": [config.vae_kind, source, config.vae_sha256],
         "image_size": list(config.image_size),
         "cameras": sorted(config.image_features),
@@ -172,11 +179,13 @@ class LatentCache:
         with safe_open(str(path), framework="pt") as handle:
             self.latents = handle.get_tensor("latents")
             self.image_is_pad = handle.get_tensor("image_is_pad")
-        for name, value in cache_key(config, path.parents[2]).items():
-            if stored.get(name) != value:
+        expected = cache_key(config, path.parents[2])
+        for name in sorted(expected.keys() | KEY_DEFAULTS.keys()):
+            theirs, ours = stored.get(name, KEY_DEFAULTS.get(name)), expected.get(name, KEY_DEFAULTS.get(name))
+            if theirs != ours:
                 raise ValueError(
-                    f"Latent cache {path} was built for {name}={stored.get(name)!r}, but this policy and dataset "
-                    f"have {value!r}; rebuild it with `decowam-cache-latents`."
+                    f"Latent cache {path} was built for {name}={theirs!r}, but this policy and dataset "
+                    f"have {ours!r}; rebuild it with `decowam-cache-latents`."
                 )
 
     def lookup(self, index: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

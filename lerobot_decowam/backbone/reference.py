@@ -28,6 +28,7 @@ FROZEN_PART_FIELDS = ("vae_kind", "vae_model_id", "text_encoder_kind", "text_enc
 # What the backbone was trained to read and predict; Stage 2 must feed and supervise it the same way.
 INTERFACE_FIELDS = {
     "image_size": "the camera frames it encodes",
+    "encode_cameras_separately": "whether it encodes each camera's frames on their own",
     "prompt_template": "the instruction text it was conditioned on",
     "num_video_frames": "the video window it predicts",
     "action_video_freq_ratio": "the frames per action it predicts",
@@ -35,7 +36,7 @@ INTERFACE_FIELDS = {
     "hidden_state_indices": "the state channels it never read",
 }
 # What a backbone config without the field (LeRobot's FastWAM, older DECOWAM) was trained with.
-_ABSENT_MEANS = {"hidden_state_indices": []}
+_ABSENT_MEANS = {"hidden_state_indices": [], "encode_cameras_separately": False}
 _EXPERT_KEYS = ("hidden_dim", "ffn_dim", "num_heads", "attn_head_dim", "num_layers", "text_dim", "in_dim", "patch_size")
 
 

@@ -83,6 +83,7 @@ def test_statistics_gap_ignores_constant_padding_channels():
         ({"action_horizon": 24, "n_action_steps": 24}, r"action_horizon=48 \(the action chunk it predicts\)"),
         ({"prompt_template": "do: {task}"}, r"prompt_template='\{task\}' \(the instruction text"),
         ({"hidden_state_indices": [7, 8, 9]}, r"hidden_state_indices=\[\] \(the state channels it never read\)"),
+        ({"encode_cameras_separately": True}, r"encode_cameras_separately=False \(whether it encodes each camera"),
         (
             {"num_video_frames": 25, "action_video_freq_ratio": 3, "action_horizon": 48},
             r"num_video_frames=49 \(the video window it predicts\)",
