@@ -57,6 +57,9 @@ field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae S
 dataset another work folder recorded, so a change of the recipe compares on the same
 demonstrations without recording them again. `--peer-steps act=1000` trains ACT (or Diffusion
 Policy) for other steps than its default, to match the wall-clock budget of a DECOWAM run.
+`--object-in-state` records and converts the demonstrations with the cube's position in the base
+frame in state channels 10-12 and evaluates every model with it (`--env.object_in_state=true`):
+a privileged diagnostic of whether the models fail to see the cube or fail to act on it.
 """
 
 from __future__ import annotations
@@ -100,12 +103,20 @@ from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label,
 from common import REPO, run  # noqa: E402
 
 
-def record(work: Path, variant: str, demos: int, options: list[str], data: Path | None = None) -> Path:
+def record(
+    work: Path, variant: str, demos: int, options: list[str], data: Path | None = None, object_in_state: bool = False
+) -> Path:
     """The converted demonstrations in `work/data`, recorded unless there; `data`, a dataset this
-    benchmark recorded for another work folder, is used instead where given."""
+    benchmark recorded for another work folder, is used instead where given. With `object_in_state`
+    the converter puts the cube's recorded position into the state (`--object-in-state`)."""
     if data is not None:
         if not (data / "meta" / "armdog" / "splits.json").is_file():
             raise SystemExit(f"--data {data} is not a dataset recorded by this benchmark (no meta/armdog/splits.json).")
+        names = json.loads((data / "meta" / "info.json").read_text())["features"]["observation.state"]["names"]
+        if object_in_state and "object_x" not in names:
+            raise SystemExit(f"--data {data}: its state lacks the cube's position, which --object-in-state needs.")
+        if not object_in_state and "object_x" in names:
+            raise SystemExit(f"--data {data}: its state holds the cube's position; pass --object-in-state to use it.")
         return data
     data = work / "data"
     if (data / "meta" / "info.json").is_file():
@@ -128,7 +139,8 @@ def record(work: Path, variant: str, demos: int, options: list[str], data: Path 
     splits = work / "splits.yaml"
     splits.write_text(f'train: ["sim_pick_place_{variant}"]\nval: ["sim_val"]\n')
     run([sys.executable, "converters/armdog_to_lerobot.py", "--raw-root", str(raw), "--output-root", str(data),
-         "--repo-id", REPO_ID, "--splits", str(splits), "--vcodec", "h264", "--preset", "ultrafast"],
+         "--repo-id", REPO_ID, "--splits", str(splits), "--vcodec", "h264", "--preset", "ultrafast",
+         *(["--object-in-state"] if object_in_state else [])],
         work / "convert.log")  # fmt: skip
     return data
 
@@ -240,6 +252,7 @@ def perturbed(perturbation: str) -> list[str]:
 
 
 EVAL_BATCH = 2
+ENV_OPTIONS: list[str] = []  # `--env` options of every policy's evaluation: the run's `--object-in-state`
 
 
 def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, task: str, perturbation: str) -> None:
@@ -249,7 +262,7 @@ def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, tas
     run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
          f"--eval.batch_size={EVAL_BATCH}", f"--seed={seed}", "--policy.device=cpu", f"--output_dir={out}",
-         f"--env.episode_records={out / 'episodes'}", *perturbed(perturbation), *overrides],
+         f"--env.episode_records={out / 'episodes'}", *perturbed(perturbation), *ENV_OPTIONS, *overrides],
         work / f"{out.name}.log")  # fmt: skip
 
 
@@ -346,6 +359,10 @@ def main() -> None:
         "--peer-steps", action="append", default=[], type=recipe_field, metavar="MODEL=STEPS",
         help="ACT's or Diffusion Policy's training steps instead of its default (act=1000: a DECOWAM run's budget)",
     )  # fmt: skip
+    parser.add_argument(
+        "--object-in-state", action="store_true",
+        help="every model sees the cube's position in the base frame in its state (a privileged diagnostic)",
+    )  # fmt: skip
     args = parser.parse_args()
     for peer, steps in args.peer_steps:
         if peer not in ("act", "diffusion") or not steps.isdigit():
@@ -354,8 +371,9 @@ def main() -> None:
         spec["args"] = [*(arg for arg in spec["args"] if not arg.startswith("--steps=")), f"--steps={steps}"]
     label = recipe_label(
         args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps, args.fit_vae,
-        args.demos,
+        args.demos, args.object_in_state,
     )  # fmt: skip
+    ENV_OPTIONS.extend(["--env.object_in_state=true"] if args.object_in_state else [])
     section, _ = run_label(args.task, label)
     # Every command runs from the repository root, so paths given relative to the caller's folder are resolved here.
     args.work = args.work.resolve() if args.work else REPO / "outputs" / "bench" / section.replace(":", "_")
@@ -369,7 +387,9 @@ def main() -> None:
     if not names:
         parser.error(f"--models must name some of {sorted({s['family'] for s in MODELS.values()} | set(MODELS))}")
     args.work.mkdir(parents=True, exist_ok=True)
-    data = record(args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations], args.data)
+    data = record(
+        args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations], args.data, args.object_in_state
+    )
     fields = {**RECIPE, **dict(args.fields)}
     if args.fit_vae:
         vae = fitted_vae(args.work, data, args.fit_vae, fields["image_size"])

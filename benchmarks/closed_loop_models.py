@@ -252,10 +252,11 @@ def recipe_label(
     stage2: int,
     fit_vae: int = 0,
     demos: int = DEMOS,
+    object_in_state: bool = False,
 ) -> str:
     """The name of a run's work folder and section: its demonstrations, then what it changes of the
     recipe (`pushed_cosine`, `pushed_demos-240`, `pushed_s1-15000`, `pushed_image_size-96x256`,
-    `pushed_fitvae-500`)."""
+    `pushed_fitvae-500`, `pushed_object_in_state`)."""
     parts = [demonstrations] + ([schedule] if schedule != "constant" else [])
     parts += [f"demos-{demos}"] if demos != DEMOS else []
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
@@ -263,4 +264,5 @@ def recipe_label(
     parts += [f"fitvae-{fit_vae}"] if fit_vae else []
     # `[96,256]` -> 96x256, `[]` -> none
     parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x') or 'none'}" for key, value in fields.items()]
+    parts += ["object_in_state"] if object_in_state else []
     return "_".join(parts)

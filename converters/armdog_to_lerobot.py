@@ -59,6 +59,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--splits", type=Path, help="YAML mapping split name -> list of task-folder globs")
     p.add_argument("--image-size", type=_image_size, help="resize every camera to HxW (default: native)")
     p.add_argument("--depth", action="store_true", help="also write depth videos of cameras that have depth")
+    p.add_argument(
+        "--object-in-state",
+        action="store_true",
+        help="put /object/position (the tracked object in the base frame) into state channels 10-12",
+    )
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in --output-root")
     p.add_argument("--shard", type=_shard, help="convert only shard i of n (i/n) and stop before merging")
     p.add_argument(
@@ -108,6 +113,7 @@ def config_from_args(args: argparse.Namespace):
         splits=args.splits,
         image_size=args.image_size,
         depth=args.depth,
+        object_in_state=args.object_in_state,
         resume=args.resume,
         shard=args.shard,
         text_encoder=args.text_encoder,

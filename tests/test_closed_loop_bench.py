@@ -59,6 +59,22 @@ def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
     assert models.recipe_label("pushed", "constant", {}, *steps, demos=240) == "pushed_demos-240"
     label = models.recipe_label("pushed", "cosine", {"image_size": "[96,256]", "base_indices": "[]"}, 15000, 9000, 500)
     assert label == "pushed_cosine_s1-15000_s2-9000_fitvae-500_image_size-96x256_base_indices-none"
+    assert models.recipe_label("pushed", "constant", {}, *steps, object_in_state=True) == "pushed_object_in_state"
+
+
+def test_a_dataset_of_another_run_must_agree_on_the_cube_in_the_state(bench, tmp_path):
+    """`--data` with and without `--object-in-state`: training on what the evaluation will not show fails at once."""
+    data = tmp_path / "data"
+    (data / "meta" / "armdog").mkdir(parents=True)
+    (data / "meta" / "armdog" / "splits.json").write_text("{}")
+    names = [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"]
+    for padding, privileged in ((["pad_0", "pad_1", "pad_2"], False), (["object_x", "object_y", "object_z"], True)):
+        info = {"features": {"observation.state": {"names": [*names, *padding, "pad_3"]}}}
+        (data / "meta" / "info.json").write_text(json.dumps(info))
+        assert bench.record(tmp_path, "short", 1, [], data, object_in_state=privileged) == data
+        message = "holds the cube's position; pass --object-in-state" if privileged else "lacks the cube's position"
+        with pytest.raises(SystemExit, match=message):
+            bench.record(tmp_path, "short", 1, [], data, object_in_state=not privileged)
 
 
 def test_every_sampling_variant_names_a_trained_checkpoint(models):

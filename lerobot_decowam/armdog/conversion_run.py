@@ -32,6 +32,7 @@ class ConvertConfig:
     splits: Path | None = None
     image_size: tuple[int, int] | None = None
     depth: bool = False
+    object_in_state: bool = False
     resume: bool = False
     shard: tuple[int, int] | None = None  # (i, n): convert only sources whose hash is i mod n; no merge
     thresholds: Thresholds = field(default_factory=Thresholds)
@@ -47,6 +48,7 @@ class ConvertConfig:
             layout=layout,
             image_size=self.image_size,
             depth=self.depth,
+            object_in_state=self.object_in_state,
             thresholds=self.thresholds,
             video=self.video,
         )
@@ -58,6 +60,7 @@ class ConvertConfig:
             "fps": self.fps,
             "image_size": list(self.image_size or []) or None,
             "depth": self.depth,
+            "object_in_state": self.object_in_state,
             "thresholds": self.thresholds.to_dict(),
             "video": self.video.to_dict(),
         }

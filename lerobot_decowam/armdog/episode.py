@@ -31,6 +31,7 @@ from .schema import RawEpisode, read_episode
 from .writer import (
     DIM,
     EXTRA_FEATURES,
+    OBJECT_STATE,
     VideoOptions,
     build_features,
     create_part,
@@ -55,6 +56,7 @@ class EpisodeOptions:
     layout: dict | None = None  # the dataset's layout; an episode with another one is rejected
     image_size: tuple[int, int] | None = None
     depth: bool = False
+    object_in_state: bool = False  # the tracked object's position in state channels 10-12
     thresholds: Thresholds = field(default_factory=Thresholds)
     video: VideoOptions = field(default_factory=VideoOptions)
 
@@ -134,6 +136,14 @@ def align_episode(episode: RawEpisode, options: EpisodeOptions) -> tuple[np.ndar
     state[:, 0:6] = _aligned(episode, cleaned, grid, "arm", "qpos")
     state[:, 6] = _aligned(episode, cleaned, grid, "gripper", "position")
     state[:, 7:10] = _aligned(episode, cleaned, grid, "base", "velocity")
+    if options.object_in_state:
+        if "object" not in cleaned:
+            raise Rejected(
+                "missing_stream",
+                "--object-in-state puts /object/position into state channels 10-12, "
+                "but the episode has no /object group.",
+            )
+        state[:, OBJECT_STATE] = _aligned(episode, cleaned, grid, "object", "position")
     action = np.zeros((k, DIM))
     action[:, 0:6] = _aligned(episode, cleaned, grid, "command", "arm")
     action[:, 6] = _aligned(episode, cleaned, grid, "command", "gripper")
@@ -231,7 +241,7 @@ def convert_episode(path: Path, source: str, part_root: Path, options: EpisodeOp
     try:
         grid, arrays, frame_idx, stats = align_episode(episode, options)
         layout = options.layout or episode.layout(options.depth)
-        features = build_features(layout, options.image_size)
+        features = build_features(layout, options.image_size, options.object_in_state)
         readers = {cam: FrameReader(episode.cameras[cam], options.image_size) for cam in layout["cameras"]}
         depth_readers = {
             cam: FrameReader(episode.cameras[cam], options.image_size, depth=True)

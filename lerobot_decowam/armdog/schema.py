@@ -30,6 +30,7 @@ NUMERIC_GROUPS: dict[str, dict[str, tuple[int, ...]]] = {
     "imu": {"orientation": (4,), "angular_velocity": (3,), "linear_acceleration": (3,)},
     "base": {"velocity": (3,), "pose": (7,)},
     "command": {"arm": (6,), "gripper": (), "base_velocity": (3,)},
+    "object": {"position": (3,)},
 }
 REQUIRED_DATASETS: dict[str, tuple[str, ...]] = {
     "arm": ("qpos", "qvel", "effort"),
@@ -40,6 +41,7 @@ REQUIRED_DATASETS: dict[str, tuple[str, ...]] = {
 OPTIONAL_GROUP_DATASETS: dict[str, tuple[str, ...]] = {
     "legs": ("qpos", "qvel", "effort"),
     "imu": ("orientation", "angular_velocity", "linear_acceleration"),
+    "object": ("position",),
 }
 CAMERA_DATASETS = {"t", "rgb", "depth", "intrinsics", "extrinsics"}
 ROOT_ATTRS = {"schema", "schema_version", "instruction", "robot_type", "episode_id", "sim", "success"}
@@ -92,7 +94,7 @@ class RawEpisode:
             for n, c in sorted(self.cameras.items())
         }
         optional = sorted(
-            [g for g in ("legs", "imu") if g in self.numeric]
+            [g for g in OPTIONAL_GROUP_DATASETS if g in self.numeric]
             + (["base.pose"] if "pose" in self.numeric["base"].data else [])
         )
         return {"robot_type": self.robot_type, "cameras": cams, "optional": optional}

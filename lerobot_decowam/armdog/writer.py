@@ -15,6 +15,9 @@ STATE_NAMES = (
     [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"] + [f"pad_{i}" for i in range(4)]
 )
 DIM = len(STATE_NAMES)  # the 14-D model interface
+# `--object-in-state` puts the tracked object's position (`/object/position`) in the state's padding.
+OBJECT_STATE = slice(10, 13)
+OBJECT_STATE_NAMES = ["object_x", "object_y", "object_z"]
 
 # Optional or auxiliary streams carried as extra features: key -> (stream, dataset, names).
 EXTRA_FEATURES: dict[str, tuple[str, str, list[str]]] = {
@@ -27,6 +30,7 @@ EXTRA_FEATURES: dict[str, tuple[str, str, list[str]]] = {
     "observation.imu.angular_velocity": ("imu", "angular_velocity", ["wx", "wy", "wz"]),
     "observation.imu.linear_acceleration": ("imu", "linear_acceleration", ["ax", "ay", "az"]),
     "observation.base.pose": ("base", "pose", ["x", "y", "z", "qx", "qy", "qz", "qw"]),
+    "observation.object.position": ("object", "position", ["x", "y", "z"]),
 }
 
 
@@ -70,10 +74,18 @@ def extra_keys(layout: dict) -> list[str]:
     return keys
 
 
-def build_features(layout: dict, image_size: tuple[int, int] | None) -> dict:
+def state_names(object_in_state: bool = False) -> list[str]:
+    """The 14 state channels' names; with the object's position in `OBJECT_STATE`, those say so."""
+    names = list(STATE_NAMES)
+    if object_in_state:
+        names[OBJECT_STATE] = OBJECT_STATE_NAMES
+    return names
+
+
+def build_features(layout: dict, image_size: tuple[int, int] | None, object_in_state: bool = False) -> dict:
     """LeRobot feature dict for a layout; `image_size` (H, W) overrides every camera's native size."""
     features: dict[str, dict] = {
-        "observation.state": {"dtype": "float32", "shape": (DIM,), "names": STATE_NAMES},
+        "observation.state": {"dtype": "float32", "shape": (DIM,), "names": state_names(object_in_state)},
         "action": {"dtype": "float32", "shape": (DIM,), "names": STATE_NAMES},
     }
     for key in extra_keys(layout):

@@ -18,7 +18,7 @@ import pytest
 
 from lerobot_decowam.armdog.convert import ConvertConfig, convert
 from lerobot_decowam.armdog.schema import read_episode
-from lerobot_decowam.armdog.writer import VideoOptions
+from lerobot_decowam.armdog.writer import OBJECT_STATE, VideoOptions
 from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sample_layout
 from lerobot_decowam.sim.legged.progress import STAGES, stages_reached
@@ -166,6 +166,44 @@ def test_head_camera_calibration_projects_the_cube_onto_its_pixels(recorded):
         assert 1000 * in_camera[2] - 1000 * np.sqrt(3) * CUBE_HALF - 5 < depth_mm < 1000 * in_camera[2] + 5
     finally:
         episode.close()
+
+
+def test_the_cube_is_recorded_as_a_tracked_object_that_the_env_can_put_in_the_state(recorded, converted, tmp_path):
+    """`/object/position` is the cube in the base frame; `--env.object_in_state` gives the policy the same numbers."""
+    root, _ = recorded
+    raw = streams(root / FOLDER / f"seed_{SEED:06d}.hdf5")
+    assert np.array_equal(raw["object/t"], raw["base/t"])
+    layout = sample_layout(np.random.default_rng(SEED), VARIANTS["short"])
+    x, y, z, _, _, qz, qw = raw["base/pose"][0].astype(np.float64)
+    yaw = 2 * np.arctan2(qz, qw)
+    ahead, left, up = raw["object/position"][0]
+    world = [x + np.cos(yaw) * ahead - np.sin(yaw) * left, y + np.sin(yaw) * ahead + np.cos(yaw) * left, z + up]
+    assert np.allclose(world, [layout.cube[0], layout.cube[1], TABLE_TOP + CUBE_HALF], atol=3e-3)
+    # The base drives up to the cube (it docks about 0.85 m from it, within the arm's reach).
+    distance = np.linalg.norm(raw["object/position"][:, :2], axis=1)
+    assert distance.min() < distance[0] - 0.15
+    output, _ = converted
+    features = json.loads((output / "meta" / "info.json").read_text())["features"]
+    assert features["observation.object.position"]["names"] == ["x", "y", "z"]
+
+    script = f"""
+import json, gymnasium as gym
+from lerobot_decowam.sim.legged.env_config import ArmdogSimEnv
+states = {{}}
+for flag in (False, True):
+    config = ArmdogSimEnv(task="PickPlaceShort-v0", observation_height={SIZE[0]}, observation_width={SIZE[1]},
+                          object_in_state=flag)
+    env = gym.make(config.gym_id, **config.gym_kwargs)
+    states[str(flag)] = env.reset(seed={SEED})[0]["agent_pos"].tolist()
+    env.close()
+print(json.dumps(states))
+"""
+    states = {flag: np.array(state) for flag, state in json.loads(python("-c", script, cwd=tmp_path)).items()}
+    plain, privileged = states["False"], states["True"]
+    assert not plain[10:].any() and privileged[13] == 0
+    assert np.allclose(privileged[10:13], raw["object/position"][0], atol=1e-4)
+    assert np.array_equal(privileged[:10], plain[:10])
+    assert interface.OBJECT == OBJECT_STATE  # where the converter's --object-in-state puts the recorded stream
 
 
 def test_the_expert_passes_every_stage_in_order(recorded):

@@ -48,6 +48,9 @@ class ArmdogSimEnv(EnvConfig):
     `perturbation` a seeded base or cube perturbation (`--env.perturbation.kind=base
     --env.perturbation.stage=grasp`), and `episode_records` a folder that receives one JSON
     record per episode (put it in the eval's output folder: `progress` reads it from there).
+    `object_in_state` puts the cube's position in the base frame into state channels 10-12, as
+    the converter's `--object-in-state` does with the recorded `/object` stream: a privileged
+    observation, for telling what a policy fails to see from what it fails to do.
     """
 
     task: str | None = "PickPlace-v0"
@@ -59,6 +62,7 @@ class ArmdogSimEnv(EnvConfig):
     measures: MeasureOptions = field(default_factory=MeasureOptions)
     perturbation: PerturbationOptions = field(default_factory=PerturbationOptions)
     episode_records: str | None = None
+    object_in_state: bool = False
     features: dict[str, PolicyFeature] = field(
         default_factory=lambda: {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(DIM,)),
@@ -101,6 +105,7 @@ class ArmdogSimEnv(EnvConfig):
             "measures": asdict(self.measures),
             "perturbation": asdict(self.perturbation),
             "episode_records": self.episode_records,
+            "object_in_state": self.object_in_state,
         }
 
 

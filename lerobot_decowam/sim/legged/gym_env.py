@@ -3,7 +3,8 @@
 Observation: `{"pixels": {"head": (H, W, 3) uint8, "wrist": (H, W, 3) uint8}, "agent_pos":
 (14,) float32}`, which LeRobot's `preprocess_observation` maps to `observation.images.head`,
 `observation.images.wrist` and `observation.state`. Action: the (14,) project action (see
-`interface`), held for `CONTROL_HZ / POLICY_HZ` control steps. An episode terminates on
+`interface`), held for `CONTROL_HZ / POLICY_HZ` control steps. With `object_in_state`,
+`agent_pos` channels 10-12 hold the cube's position in the base frame. An episode terminates on
 success (`info["is_success"]`); `max_episode_steps` (a `gym.make` argument) truncates it.
 The reward is the fraction of the task's stages reached so far (`progress`), so LeRobot's
 `max_reward` per episode is its final progress and 1 only on success; `info["stages_reached"]`
@@ -64,6 +65,7 @@ class LeggedPickPlaceEnv(gym.Env):
         perturbation: dict | None = None,
         episode_records: str | None = None,
         render_cameras: bool = True,
+        object_in_state: bool = False,
     ):
         if render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}.")
@@ -95,6 +97,7 @@ class LeggedPickPlaceEnv(gym.Env):
         self._records = Path(episode_records) if episode_records else None
         self._seed: int | None = None
         self._unrecorded = False
+        self._object_in_state = bool(object_in_state)
 
     def _camera(self, name: str) -> np.ndarray:
         if self._task.camera_size is None:
@@ -104,10 +107,16 @@ class LeggedPickPlaceEnv(gym.Env):
     def _observation(self) -> dict[str, Any]:
         obs = {
             "pixels": {name: self._camera(name) for name in CAMERAS},
-            "agent_pos": self._task.state(),
+            "agent_pos": self._state(),
         }
         self._last = obs
         return obs
+
+    def _state(self) -> np.ndarray:
+        state = self._task.state()
+        if self._object_in_state:  # as the converter's --object-in-state places the recorded /object stream
+            state[interface.OBJECT] = self._task.cube_in_base()
+        return state
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

@@ -3,7 +3,8 @@
 14-D action: 0-5 absolute arm joint targets (rad), 6 gripper target opening in [0, 1]
 (1 open), 7-9 base velocity command (vx, vy, wz) in the body frame (m/s, rad/s), 10-13
 padding (ignored). 14-D state: 0-5 arm joint positions, 6 measured gripper opening in
-[0, 1], 7-9 measured base velocity (vx, vy, wz) in the body frame, 10-13 zeros.
+[0, 1], 7-9 measured base velocity (vx, vy, wz) in the body frame, 10-13 zeros, or with
+`object_in_state` 10-12 the cube's position in the base frame (m) and 13 zero.
 
 robosuite's 10-D action (JOINT_POSITION arm with absolute input, absolute gripper; see
 `task.py`): 0-5 arm joint targets (rad), 6 base vy, 7 base vx, 8 base wz, each in [-1, 1],
@@ -24,6 +25,8 @@ ROBOSUITE_DIM = 10
 ARM = slice(0, 6)
 GRIPPER = 6
 BASE = slice(7, 10)
+# The cube's position in the base frame, where the env's `object_in_state` puts it (the converter's `OBJECT_STATE`).
+OBJECT = slice(10, 13)
 BASE_SPEED = 1.0  # m/s per unit command (velocity servo on the base slide joints, ctrlrange +-1)
 YAW_RATE = 1.5  # rad/s per unit command (velocity servo on the yaw joint, ctrlrange +-1.5)
 GRIPPER_OPEN_ANGLE = -1.57  # finger joint angle when fully open; 0 is closed

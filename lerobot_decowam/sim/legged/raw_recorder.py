@@ -2,7 +2,8 @@
 
 Independent of the simulator: `EpisodeLog.add` takes one sample of one stream at a time on
 one clock, and `write_raw_episode` lays the streams out as `ARMDOG_RAW_SCHEMA.md` specifies
-(groups `/camera/<name>`, `/arm`, `/gripper`, `/base`, `/command`, each with its own `t`).
+(groups `/camera/<name>`, `/arm`, `/gripper`, `/base`, `/command` and the optional `/object`,
+each with its own `t`).
 """
 
 from __future__ import annotations
@@ -21,7 +22,9 @@ NUMERIC_STREAMS = {
     "gripper": ("position",),
     "base": ("velocity", "pose"),
     "command": ("arm", "gripper", "base_velocity"),
+    "object": ("position",),  # optional: the tracked object's position in the base frame
 }
+REQUIRED_STREAMS = ("arm", "gripper", "base", "command")
 
 
 @dataclass
@@ -58,7 +61,7 @@ def write_raw_episode(
 ) -> Path:
     """Write `log` to `path` (parents created); numeric data as float32, frames as raw uint8 RGB, depth as uint16 mm."""
     path = Path(path)
-    missing = [s for s in NUMERIC_STREAMS if s not in log.samples] + ([] if log.cameras() else ["camera/*"])
+    missing = [s for s in REQUIRED_STREAMS if s not in log.samples] + ([] if log.cameras() else ["camera/*"])
     if missing:
         raise ValueError(f"the episode log lacks stream(s) {missing}; the schema requires all of them.")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -92,6 +95,8 @@ def write_raw_episode(
                 if name in matrices:
                     group.create_dataset(key, data=np.asarray(matrices[name], dtype=np.float64))
         for stream, keys in NUMERIC_STREAMS.items():
+            if stream not in log.samples:
+                continue
             group = f.create_group(stream)
             group.create_dataset("t", data=log.array(stream, "t").astype(np.float64))
             for key in keys:

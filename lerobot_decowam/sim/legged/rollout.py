@@ -41,6 +41,8 @@ def _sample(task: LeggedPickPlace, log: EpisodeLog, stream: str, t: float, depth
         log.add("gripper", t, position=task.gripper_opening())
     elif stream == "base":
         log.add("base", t, velocity=task.base_velocity(), pose=task.base_pose())
+        # The simulator knows where the cube is: logged as a tracked object, on the odometry's clock.
+        log.add("object", t, position=task.cube_in_base())
     elif task.camera_size is not None:
         for camera in CAMERAS:
             if depth:

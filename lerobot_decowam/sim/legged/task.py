@@ -300,6 +300,13 @@ class LeggedPickPlace(Lift):
         """(14,) float32 project state."""
         return interface.make_state(self.arm_qpos(), self.gripper_opening(), self.base_velocity())
 
+    def cube_in_base(self) -> np.ndarray:
+        """(3,) the cube's position in the base frame (`base_pose`'s origin, x ahead, y left), metres."""
+        x, y, yaw = self.base_pose_xy_yaw()
+        dx, dy, dz = self.cube_pose()[:3] - np.array([x, y, BASE_HEIGHT])
+        c, s = np.cos(yaw), np.sin(yaw)
+        return np.array([c * dx + s * dy, -s * dx + c * dy, dz])
+
     def cube_pose(self) -> np.ndarray:
         """(7,) cube position and wxyz quaternion."""
         start, _ = self._cube_qpos
