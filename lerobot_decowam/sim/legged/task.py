@@ -38,7 +38,7 @@ from robosuite.utils.mjcf_utils import array_to_string, find_elements, new_eleme
 
 from . import interface
 from .layout import CUBE_HALF, TABLE_TOP, VARIANTS, Layout, sample_layout
-from .measures import EpisodeMonitor, MeasureOptions, in_reach
+from .measures import EpisodeMonitor, MeasureOptions, in_base_frame, in_reach
 from .progress import STAGES
 from .rendering import attach_context, render_rgb, render_rgbd
 
@@ -302,10 +302,8 @@ class LeggedPickPlace(Lift):
 
     def cube_in_base(self) -> np.ndarray:
         """(3,) the cube's position in the base frame (`base_pose`'s origin, x ahead, y left), metres."""
-        x, y, yaw = self.base_pose_xy_yaw()
-        dx, dy, dz = self.cube_pose()[:3] - np.array([x, y, BASE_HEIGHT])
-        c, s = np.cos(yaw), np.sin(yaw)
-        return np.array([c * dx + s * dy, -s * dx + c * dy, dz])
+        base = self.base_pose_xy_yaw()
+        return np.array(in_base_frame(base, self.cube_pose()[:3] - np.array([base[0], base[1], BASE_HEIGHT])))
 
     def cube_pose(self) -> np.ndarray:
         """(7,) cube position and wxyz quaternion."""
