@@ -98,6 +98,38 @@ def test_stepped_robot_matches_the_env_and_partial_commands_keep_the_other_chann
     assert out["n_commands"] == 7 and out["simulated_s"] == pytest.approx(7 / 15) and out["variant"] == "short"
 
 
+OBJECT_IN_STATE = """
+import json
+from lerobot_decowam.sim.legged.gym_env import LeggedPickPlaceEnv
+from lerobot_decowam.sim.legged.robot.armdog_sim import ArmdogSim
+from lerobot_decowam.sim.legged.robot.config_armdog_sim import ArmdogSimConfig
+
+robot = ArmdogSim(ArmdogSimConfig(task="PickPlaceShort-v0", seed=5, observation_height=48, observation_width=64,
+                                  real_time=False, object_in_state=True))
+robot.connect()
+robot.send_action({"base_vx.vel": 0.3, "base_wz.vel": 0.5})
+seen = robot.get_observation()
+robot.disconnect()
+env = LeggedPickPlaceEnv("short", 48, 64, object_in_state=True)
+env.reset(seed=5)
+obs, *_ = env.step([*env.sim_task.state()[:7], 0.3, 0.0, 0.5, 0, 0, 0, 0])
+names = list(robot.observation_features)
+print(json.dumps({"names": names, "state": [seen[n] for n in names[:14]], "env_state": obs["agent_pos"].tolist(),
+                  "commands": list(robot.action_features)}))
+"""
+
+
+def test_with_the_cube_in_the_state_the_robot_names_and_fills_the_channels_as_the_env_does(tmp_path):
+    out = python(OBJECT_IN_STATE, tmp_path)
+    from lerobot_decowam.armdog.writer import state_names
+
+    # The converter's `--object-in-state` names: a policy trained on that data reads the same channels.
+    assert [name.rsplit(".", 1)[0] for name in out["names"][:14]] == state_names(object_in_state=True)
+    assert out["commands"] == FEATURES  # the command keeps its padding
+    assert out["state"] == pytest.approx(out["env_state"], abs=1e-6)
+    assert out["state"][10:13] != pytest.approx([0.0, 0.0, 0.0], abs=0.05)  # the cube, about 1 m ahead
+
+
 REAL_TIME = """
 import json, time
 from lerobot_decowam.sim.legged.robot.armdog_sim import ArmdogSim, FEATURES

@@ -32,6 +32,15 @@ YAW_RATE = 1.5  # rad/s per unit command (velocity servo on the yaw joint, ctrlr
 GRIPPER_OPEN_ANGLE = -1.57  # finger joint angle when fully open; 0 is closed
 
 NAMES = [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"] + [f"pad_{i}" for i in range(4)]
+OBJECT_NAMES = ["object_x", "object_y", "object_z"]  # the converter's names of the same channels
+
+
+def state_names(object_in_state: bool = False) -> list[str]:
+    """The 14 state channels' names: `NAMES`, with `OBJECT_NAMES` in `OBJECT` under `object_in_state`."""
+    names = list(NAMES)
+    if object_in_state:
+        names[OBJECT] = OBJECT_NAMES
+    return names
 
 
 def _vector(x: np.ndarray, dim: int, what: str) -> np.ndarray:

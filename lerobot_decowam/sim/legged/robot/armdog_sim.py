@@ -1,8 +1,9 @@
 """`ArmdogSim`: the `armdog_sim` environment behind LeRobot's `Robot` interface, in real time.
 
 What `lerobot-rollout` sees is what hardware gives it: named scalar features (the 14 state
-channels, `.pos` for joints, gripper and padding, `.vel` for the base's measured velocity),
-one `(H, W, 3)` image per camera, and a 14-channel command of the same names. With
+channels, `.pos` for joints, gripper and padding, `.vel` for the base's measured velocity;
+with `object_in_state` channels 10-12 are the cube's position, `object_x.pos` to `object_z.pos`),
+one `(H, W, 3)` image per camera, and a 14-channel command named as the state without the cube. With
 `real_time`, every call first advances the simulation to the wall clock (times `time_scale`)
 at the 30 Hz control rate, holding the last command meanwhile: a policy that stalls leaves
 the robot executing its last command, exactly as on the robot. A partial command (LeRobot's
@@ -25,10 +26,15 @@ from ..env_config import POLICY_HZ, TASKS
 from ..interface import CAMERAS, CONTROL_HZ
 from .config_armdog_sim import ArmdogSimConfig
 
-# LeRobot's rollout routes only `.pos` and `.vel` scalars to the policy: the base velocity is `.vel`.
-FEATURES = [
-    f"{name}.{'vel' if name in interface.NAMES[interface.BASE] else 'pos'}" for name in interface.NAMES
-]  # fmt: skip
+
+def scalar_features(object_in_state: bool = False) -> list[str]:
+    """The 14 state channels as robot features; the commands are `scalar_features()` (padding, no cube)."""
+    # LeRobot's rollout routes only `.pos` and `.vel` scalars to the policy: the base velocity is `.vel`.
+    base = interface.NAMES[interface.BASE]
+    return [f"{name}.{'vel' if name in base else 'pos'}" for name in interface.state_names(object_in_state)]
+
+
+FEATURES = scalar_features()
 
 
 class ArmdogSim(Robot):
@@ -45,11 +51,12 @@ class ArmdogSim(Robot):
         self._commands: list[list[float]] = []  # [time (s), 14 channels] per command sent
         self._start = 0.0
         self._control_steps = 0
+        self._state_features = scalar_features(config.object_in_state)
 
     @property
     def observation_features(self) -> dict[str, Any]:
         size = (self.config.observation_height, self.config.observation_width, 3)
-        return {**dict.fromkeys(FEATURES, float), **dict.fromkeys(CAMERAS, size)}
+        return {**dict.fromkeys(self._state_features, float), **dict.fromkeys(CAMERAS, size)}
 
     @property
     def action_features(self) -> dict[str, type]:
@@ -83,6 +90,7 @@ class ArmdogSim(Robot):
             config.observation_width,
             measures=asdict(config.measures),
             perturbation=asdict(config.perturbation),
+            object_in_state=config.object_in_state,
         )
         self._env.reset(seed=config.seed)
         # The robot stands still until the first command: hold the measured arm pose, gripper open.
@@ -115,7 +123,7 @@ class ArmdogSim(Robot):
         observation = self._env.observe()
         state = observation["agent_pos"]
         return {
-            **{name: float(value) for name, value in zip(FEATURES, state, strict=True)},
+            **{name: float(value) for name, value in zip(self._state_features, state, strict=True)},
             **{camera: observation["pixels"][camera] for camera in CAMERAS},
         }
 

@@ -26,6 +26,8 @@ class ArmdogSimConfig(RobotConfig):
     15 x `time_scale`, so every latency keeps its size in simulated time). `measures` and
     `perturbation` are the env's options; `episode_records`, a folder, receives the episode's
     record at disconnect (`seed_<seed>.json`: stages, completion time, and every command sent).
+    `object_in_state` puts the cube's position in the base frame into state channels 10-12, as
+    the env's option of that name, for a policy trained on data converted with `--object-in-state`.
     """
 
     task: str = "PickPlaceShort-v0"
@@ -37,6 +39,7 @@ class ArmdogSimConfig(RobotConfig):
     measures: MeasureOptions = field(default_factory=MeasureOptions)
     perturbation: PerturbationOptions = field(default_factory=PerturbationOptions)
     episode_records: str | None = None
+    object_in_state: bool = False
 
     def __post_init__(self) -> None:
         super().__post_init__()
