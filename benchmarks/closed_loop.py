@@ -6,7 +6,7 @@
          pushed_coordinated|pushed_dock_error_no_pauses]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
-        [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS]
+        [--stage1-from RUN] [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS] [--object-in-state]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100 around the held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -55,7 +55,10 @@ recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DE
 field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
 `tiny` VAE fitted to the training frames, `decowam-fit-vae`). `--data` trains on the
 dataset another work folder recorded, so a change of the recipe compares on the same
-demonstrations without recording them again. `--peer-steps act=1000` trains ACT (or Diffusion
+demonstrations without recording them again, and `--stage1-from RUN` continues a finished run of
+another work folder (its `decowam_stage1_control`, say) to `--stage1-steps` as this folder's
+Stage 1, optimizer state included, its wall time and logs counted as a run of those steps would
+be. `--peer-steps act=1000` trains ACT (or Diffusion
 Policy) for other steps than its default, to match the wall-clock budget of a DECOWAM run.
 `--object-in-state` records and converts the demonstrations with the cube's position in the base
 frame in state channels 10-12 and evaluates every model with it (`--env.object_in_state=true`):
@@ -90,11 +93,13 @@ from closed_loop_models import (  # noqa: E402
     STAGE2_STEPS,
     VAL_SEEDS,
     checkpoint,
+    continued_run,
     decowam_models,
     expert_options,
     is_trained,
     recipe_field,
     recipe_label,
+    run_logs,
     run_of,
     train_seed_ranges,
     trained,
@@ -216,15 +221,26 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
               f"--save_freq={SAVE_FREQ}"]  # fmt: skip
     train_cli = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
     started = time.perf_counter()
-    if "resume_from" in spec:
-        # The control continues the N-step run itself (optimizer state included) to N+M steps.
-        source = work / spec["resume_from"]
+    if "resume_from" in spec or "continues" in spec:
+        # The control continues the N-step run itself (optimizer state included) to N+M steps;
+        # `--stage1-from` continues another work folder's run to N, with its wall time and logs.
+        source = work / spec["resume_from"] if "resume_from" in spec else spec["continues"]
         if not out.exists():
             shutil.copytree(source, out, symlinks=True)
         config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
-        run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}",
-             f"--output_dir={out}"], work / f"{name}.log")  # fmt: skip
-        elapsed = starts["resume_from"] + time.perf_counter() - started
+        log, extra = work / f"{name}.log", []
+        if "continues" in spec:
+            before = float((source.parent / f"{source.name}.train_seconds").read_text())
+            vae = json.loads(config.read_text())["policy"].get("vae_model_id")
+            if vae == str(source.parent / "tiny_vae") and (work / "tiny_vae").is_dir():
+                extra.append(f"--policy.vae_model_id={work / 'tiny_vae'}")  # this folder's copy, whose fit counts
+        else:
+            before = starts["resume_from"]
+        run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}", *extra,
+             f"--output_dir={out}"], log)  # fmt: skip
+        if "continues" in spec:  # its curves and step timers count from step 0, as a run of its own would
+            log.write_text("".join(path.read_text() for path in run_logs(source)) + log.read_text())
+        elapsed = before + time.perf_counter() - started
     else:
         extra = [f"--policy.backbone_path={checkpoint(work, spec['backbone'])}"] if "backbone" in spec else []
         if cache is not None and spec["family"] in DECOWAM_FAMILIES:
@@ -360,6 +376,11 @@ def main() -> None:
         help="ACT's or Diffusion Policy's training steps instead of its default (act=1000: a DECOWAM run's budget)",
     )  # fmt: skip
     parser.add_argument(
+        "--stage1-from", type=Path, default=None, metavar="RUN",
+        help="continue RUN, another work folder's finished DECOWAM run (its optimizer state, wall time and logs), "
+        "to --stage1-steps as this folder's Stage 1 instead of training it from scratch",
+    )  # fmt: skip
+    parser.add_argument(
         "--object-in-state", action="store_true",
         help="every model sees the cube's position in the base frame in its state (a privileged diagnostic)",
     )  # fmt: skip
@@ -378,6 +399,7 @@ def main() -> None:
     # Every command runs from the repository root, so paths given relative to the caller's folder are resolved here.
     args.work = args.work.resolve() if args.work else REPO / "outputs" / "bench" / section.replace(":", "_")
     args.data = args.data.resolve() if args.data else None
+    continued = continued_run(args.stage1_from.resolve(), args.stage1_steps) if args.stage1_from else None
     wanted = set(args.models.split(","))
     # The DECOWAM models of these steps (which runs save enough checkpoints to average), in MODELS' order.
     peers = {name: spec for name, spec in MODELS.items() if spec["family"] not in DECOWAM_MODEL_FAMILIES}
@@ -395,6 +417,8 @@ def main() -> None:
         vae = fitted_vae(args.work, data, args.fit_vae, fields["image_size"])
         fields.update(vae_kind="pretrained", vae_model_id=str(vae))
     MODELS.update(decowam_models(args.schedule, fields, args.stage1_steps, args.stage2_steps))
+    if continued:
+        MODELS["decowam_stage1"] = continued
     untrained = [run_of(name) for name in names if not is_trained(args.work, name)]
     decowam = any(MODELS[name]["family"] in DECOWAM_FAMILIES for name in untrained)
     cache = latent_cache(args.work, data, fields) if args.latent_cache and decowam else None

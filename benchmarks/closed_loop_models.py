@@ -232,6 +232,31 @@ def start_step(work: Path, name: str) -> int:
     return 0 if start is None else int(json.loads((checkpoint(work, start) / "train_config.json").read_text())["steps"])
 
 
+def continued_run(source: Path, steps: int) -> dict:
+    """The spec of a Stage 1 that continues `source`, another work folder's finished DECOWAM run (a
+    `decowam_stage1` or `decowam_stage1_control`), to `steps`; one sentence where it cannot."""
+    config = source / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    timing = source.parent / f"{source.name}.train_seconds"
+    if not config.is_file() or not timing.is_file():
+        raise SystemExit(
+            f"--stage1-from {source} is not a finished run of a work folder: expected "
+            f"{config.relative_to(source)} in it and {timing.name} beside it."
+        )
+    done = int(json.loads(config.read_text())["steps"])
+    if done >= steps:
+        raise SystemExit(
+            f"--stage1-from {source} has trained {done} steps, so --stage1-steps must be more; got {steps}."
+        )
+    return {"family": "decowam", "continues": source, "steps": steps}
+
+
+def run_logs(run: Path) -> list[Path]:
+    """The `lerobot-train` logs of `run` and of the runs it resumed, oldest first: a control's log
+    holds only its own steps, after those of the Stage 1 it resumed (`MODELS`' naming)."""
+    before = MODELS.get(run.name, {}).get("resume_from")
+    return [*(run_logs(run.parent / before) if before else []), run.parent / f"{run.name}.log"]
+
+
 def is_trained(work: Path, name: str) -> bool:
     """Whether the training run of `name` finished: its checkpoint and its wall time are saved."""
     return checkpoint(work, name).is_dir() and (work / f"{trained(name)}.train_seconds").is_file()

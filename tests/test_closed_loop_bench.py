@@ -217,3 +217,50 @@ def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, mod
     assert f"--policy.backbone_path={average}" in commands[1]
     bench.train(tmp_path, data, "decowam_stage1_control")  # resumes the Stage 1 that is now there
     assert "--resume=true" in commands[2] and len(commands) == 3
+
+
+def finished_run(folder: Path, steps: int, policy: dict, log: str, seconds: int) -> Path:
+    """A work folder's finished run as `lerobot-train` and the bench leave it: checkpoints, log, wall time."""
+    model = folder / "checkpoints" / f"{steps:06d}" / "pretrained_model"
+    model.mkdir(parents=True)
+    (model / "train_config.json").write_text(json.dumps({"steps": steps, "policy": policy}))
+    (folder / "checkpoints" / "last").symlink_to(f"{steps:06d}")
+    (folder.parent / f"{folder.name}.log").write_text(log)
+    (folder.parent / f"{folder.name}.train_seconds").write_text(str(seconds))
+    return folder
+
+
+def test_a_stage1_continued_from_another_folders_control_keeps_its_history(bench, models, monkeypatch, tmp_path):
+    """`--stage1-from`: the other folder's control (itself a resumed Stage 1) continued to N steps here,
+    with both runs' logs before its own, their wall time added, and this folder's copy of the VAE."""
+    monkeypatch.setattr(models, "MODELS", models.decowam_models("constant", models.RECIPE, 9000, 1000))
+    monkeypatch.setattr(bench, "MODELS", models.MODELS)
+    before, work = tmp_path / "before", tmp_path / "work"
+    (before / "tiny_vae").mkdir(parents=True)
+    (work / "tiny_vae").mkdir(parents=True)
+    policy = {"vae_model_id": str(before / "tiny_vae")}
+    finished_run(before / "decowam_stage1", 9000, policy, "stage 1 steps 0-9000\n", 3000)
+    source = finished_run(before / "decowam_stage1_control", 10000, policy, "steps 9000-10000\n", 3400)
+    with pytest.raises(SystemExit, match=r"has trained 10000 steps, so --stage1-steps must be more; got 10000\.$"):
+        models.continued_run(source, 10000)
+    with pytest.raises(SystemExit, match=r"is not a finished run of a work folder: expected checkpoints/last/"):
+        models.continued_run(before / "tiny_vae", 15000)
+    models.MODELS["decowam_stage1"] = models.continued_run(source, 15000)
+    commands: list[list[str]] = []
+
+    def lerobot_train(command: list[str], log: Path) -> None:
+        commands.append(command)
+        log.write_text("steps 10000-15000\n")
+
+    monkeypatch.setattr(bench, "run", lerobot_train)
+    data = work / "data"
+    (data / "meta" / "armdog").mkdir(parents=True)
+    (data / "meta" / "armdog" / "splits.json").write_text(json.dumps({"splits": {"train": {"episode_indices": [0]}}}))
+    elapsed = bench.train(work, data, "decowam_stage1")
+    (command,) = commands
+    assert f"--config_path={work / 'decowam_stage1/checkpoints/last/pretrained_model/train_config.json'}" in command
+    assert "--resume=true" in command and "--steps=15000" in command
+    assert f"--policy.vae_model_id={work / 'tiny_vae'}" in command  # whose fit this folder counts
+    assert (work / "decowam_stage1.log").read_text() == "stage 1 steps 0-9000\nsteps 9000-10000\nsteps 10000-15000\n"
+    assert 3400 <= elapsed < 3460 and float((work / "decowam_stage1.train_seconds").read_text()) == round(elapsed)
+    assert (source / "checkpoints" / "last").resolve().name == "010000"  # the source is left as it was
