@@ -269,6 +269,18 @@ def recipe_field(text: str) -> tuple[str, str]:
     return name, value
 
 
+def label_value(value: str) -> str:
+    """A `--set` value in a run's name: `[96,256]` -> 96x256, `[]` -> none, and an object by its
+    keys, `{"patch_size":[1,1,1]}` -> patch_size-1x1x1."""
+    try:
+        parsed = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = None
+    if isinstance(parsed, dict) and parsed:
+        return "_".join(f"{key}-{label_value(json.dumps(item))}" for key, item in parsed.items())
+    return re.sub(r"[^0-9A-Za-z.]+", "x", value).strip("x") or "none"
+
+
 def recipe_label(
     demonstrations: str,
     schedule: str,
@@ -287,7 +299,6 @@ def recipe_label(
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
     parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []
     parts += [f"fitvae-{fit_vae}"] if fit_vae else []
-    # `[96,256]` -> 96x256, `[]` -> none
-    parts += [f"{key}-{re.sub(r'[^0-9A-Za-z.]+', 'x', value).strip('x') or 'none'}" for key, value in fields.items()]
+    parts += [f"{key}-{label_value(value)}" for key, value in fields.items()]
     parts += ["object_in_state"] if object_in_state else []
     return "_".join(parts)

@@ -214,10 +214,8 @@ class DecowamConfig(FastWAMConfig):
             self.vae_kind = preset.vae
         if self.text_encoder_kind is None:
             self.text_encoder_kind = preset.text_encoder
-        if self.video_dit_config is None:
-            self.video_dit_config = preset.video_dit
-        if self.action_dit_config is None:
-            self.action_dit_config = preset.action_dit
+        self.video_dit_config = self._expert_config("video_dit_config", preset.video_dit)
+        self.action_dit_config = self._expert_config("action_dit_config", preset.action_dit)
         self._size_experts()
         # Only Stage 1 initialises from the public FastWAM base; Stage 2 loads `backbone_path`.
         if self.base_model_id is None and self.stage == 1 and self.pretrained_path is None:
@@ -280,6 +278,15 @@ class DecowamConfig(FastWAMConfig):
         if self.proprio_dim is None:
             return None
         return self.max_state_dim if self.max_state_dim is not None else self.proprio_dim
+
+    def _expert_config(self, name: str, preset: dict[str, Any]) -> dict[str, Any]:
+        """The preset's expert config with the keys the user set (`--policy.video_dit_config=
+        '{"patch_size": [1, 1, 1]}'`); a saved config is complete, so a checkpoint reloads as saved."""
+        given = getattr(self, name) or {}
+        unknown = sorted(set(given) - set(preset))
+        if unknown:
+            raise ValueError(f"`{name}` has no keys {unknown}; the `{self.preset}` preset's are {sorted(preset)}.")
+        return {**preset, **given}
 
     def _size_experts(self) -> None:
         for dit in (self.video_dit_config, self.action_dit_config):

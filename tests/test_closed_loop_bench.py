@@ -60,6 +60,9 @@ def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
     label = models.recipe_label("pushed", "cosine", {"image_size": "[96,256]", "base_indices": "[]"}, 15000, 9000, 500)
     assert label == "pushed_cosine_s1-15000_s2-9000_fitvae-500_image_size-96x256_base_indices-none"
     assert models.recipe_label("pushed", "constant", {}, *steps, object_in_state=True) == "pushed_object_in_state"
+    expert = {"video_dit_config": '{"patch_size":[1,1,1]}', "encode_cameras_separately": "true"}
+    label = models.recipe_label("pushed", "constant", expert, *steps)
+    assert label == "pushed_video_dit_config-patch_size-1x1x1_encode_cameras_separately-true"
 
 
 def test_a_dataset_of_another_run_must_agree_on_the_cube_in_the_state(bench, tmp_path):

@@ -83,3 +83,18 @@ def test_missing_state_and_task_are_named(stage1_dir):
 def test_action_noise_scale_out_of_range_is_refused():
     with pytest.raises(DecowamConfigError, match=r"`action_noise_scale` must be in \[0, 1\], got 1.5"):
         tiny_config(action_noise_scale=1.5)
+
+
+def test_an_expert_config_overrides_only_the_keys_it_names():
+    from lerobot_decowam.presets import get_preset
+
+    # Finer video tokens on the same VAE latents: each latent cell its own token instead of 2x2 of them.
+    config = tiny_config(video_dit_config={"patch_size": [1, 1, 1]})
+    preset = get_preset("tiny", config.action_dim).video_dit
+    assert config.video_dit_config == {**preset, "patch_size": [1, 1, 1], "action_dim": config.model_action_dim}
+    assert config.action_dit_config == {**get_preset("tiny", config.action_dim).action_dit, "action_dim": 14}
+    model = DecowamPolicy(config).model
+    patch = [m for m in model.modules() if getattr(m, "patch_embedding", None) is not None]
+    assert patch and all(tuple(m.patch_embedding.kernel_size) == (1, 1, 1) for m in patch)
+    with pytest.raises(DecowamConfigError, match=r"^`action_dit_config` has no keys \[.patch_sizes.\]; the `tiny`"):
+        tiny_config(action_dit_config={"patch_sizes": [1, 1, 1]})
