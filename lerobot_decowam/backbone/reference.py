@@ -85,7 +85,8 @@ def check_architecture(backbone_config: dict, config) -> None:
                 a, b = (theirs or {}).get(key), ours.get(key)
                 if _normalize(a) != _normalize(b):
                     raise ValueError(
-                        f"Backbone has {name}.{key}={a}, but this config has {b}; use the backbone's preset and sizes."
+                        f"Backbone has {name}.{key}={a}, but this config has {b}; use the backbone's preset and "
+                        f"sizes (--policy.{name}='{{\"{key}\": {json.dumps(a)}}}')."
                     )
         elif theirs != ours:
             raise ValueError(f"Backbone has {name}={theirs}, but this config has {ours}.")

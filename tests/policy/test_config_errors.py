@@ -98,3 +98,17 @@ def test_an_expert_config_overrides_only_the_keys_it_names():
     assert patch and all(tuple(m.patch_embedding.kernel_size) == (1, 1, 1) for m in patch)
     with pytest.raises(DecowamConfigError, match=r"^`action_dit_config` has no keys \[.patch_sizes.\]; the `tiny`"):
         tiny_config(action_dit_config={"patch_sizes": [1, 1, 1]})
+
+
+def test_a_backbone_with_other_expert_sizes_names_the_key_and_the_flag(tmp_path):
+    # A Stage-1 backbone with one video token per latent cell, and a Stage 2 left at the preset's patches.
+    backbone = tmp_path / "pretrained_model"
+    DecowamPolicy(tiny_config(video_dit_config={"patch_size": [1, 1, 1]})).save_pretrained(backbone)
+    expected = (
+        r"^Backbone has video_dit_config.patch_size=\[1, 1, 1\], but this config has \[1, 2, 2\]; use the backbone's "
+        r"preset and sizes \(--policy.video_dit_config='\{\"patch_size\": \[1, 1, 1\]\}'\)\.$"
+    )
+    with pytest.raises(ValueError, match=expected):
+        DecowamPolicy(tiny_config(stage=2, backbone_path=str(backbone)))
+    # Given the key, Stage 2 builds on it.
+    DecowamPolicy(tiny_config(stage=2, backbone_path=str(backbone), video_dit_config={"patch_size": [1, 1, 1]}))
