@@ -9,15 +9,8 @@ from pathlib import Path
 from lerobot.configs.video import DepthEncoderConfig, RGBEncoderConfig
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
+from .channels import DIM, OBJECT_STATE, OBJECT_STATE_NAMES, STATE_NAMES, state_names  # noqa: F401  (re-exported)
 from .video_encoder import EpisodeVideoEncoder
-
-STATE_NAMES = (
-    [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"] + [f"pad_{i}" for i in range(4)]
-)
-DIM = len(STATE_NAMES)  # the 14-D model interface
-# `--object-in-state` puts the tracked object's position (`/object/position`) in the state's padding.
-OBJECT_STATE = slice(10, 13)
-OBJECT_STATE_NAMES = ["object_x", "object_y", "object_z"]
 
 # Optional or auxiliary streams carried as extra features: key -> (stream, dataset, names).
 EXTRA_FEATURES: dict[str, tuple[str, str, list[str]]] = {
@@ -72,14 +65,6 @@ def extra_keys(layout: dict) -> list[str]:
         if stream == "arm" or stream in optional or (stream == "base" and "base.pose" in optional):
             keys.append(key)
     return keys
-
-
-def state_names(object_in_state: bool = False) -> list[str]:
-    """The 14 state channels' names; with the object's position in `OBJECT_STATE`, those say so."""
-    names = list(STATE_NAMES)
-    if object_in_state:
-        names[OBJECT_STATE] = OBJECT_STATE_NAMES
-    return names
 
 
 def build_features(layout: dict, image_size: tuple[int, int] | None, object_in_state: bool = False) -> dict:

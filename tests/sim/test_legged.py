@@ -18,7 +18,7 @@ import pytest
 
 from lerobot_decowam.armdog.convert import ConvertConfig, convert
 from lerobot_decowam.armdog.schema import read_episode
-from lerobot_decowam.armdog.writer import OBJECT_STATE, VideoOptions
+from lerobot_decowam.armdog.writer import VideoOptions
 from lerobot_decowam.sim.legged import interface
 from lerobot_decowam.sim.legged.layout import CUBE_HALF, TABLE_TOP, VARIANTS, sample_layout
 from lerobot_decowam.sim.legged.progress import STAGES, stages_reached
@@ -97,6 +97,18 @@ def test_interface_maps_14d_to_robosuite_order_and_back():
         interface.to_robosuite(np.zeros(10))
     with pytest.raises(ValueError, match=r"robosuite action must have shape \(10,\)"):
         interface.from_robosuite(np.zeros(14))
+
+
+def test_the_interface_and_its_channel_names_import_neither_lerobot_nor_torch(tmp_path):
+    """The env config and the recorder load them at registration and in workers; the converter shares the names."""
+    script = (
+        "import json, sys; from lerobot_decowam.sim.legged import interface; "
+        "print(json.dumps([sorted({'torch', 'lerobot', 'robosuite'} & set(sys.modules)), interface.state_names(True)]))"
+    )
+    heavy, names = json.loads(python("-c", script, cwd=tmp_path))
+    assert heavy == []
+    assert names[interface.OBJECT] == ["object_x", "object_y", "object_z"] and names[13] == "pad_3"
+    assert names[interface.BASE] == ["base_vx", "base_vy", "base_wz"] and names[interface.GRIPPER] == "gripper"
 
 
 def test_expert_episodes_pass_the_strict_reader(recorded):
@@ -203,7 +215,6 @@ print(json.dumps(states))
     assert not plain[10:].any() and privileged[13] == 0
     assert np.allclose(privileged[10:13], raw["object/position"][0], atol=1e-4)
     assert np.array_equal(privileged[:10], plain[:10])
-    assert interface.OBJECT == OBJECT_STATE  # where the converter's --object-in-state puts the recorded stream
 
 
 def test_the_expert_passes_every_stage_in_order(recorded):

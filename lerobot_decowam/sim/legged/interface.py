@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-DIM = 14
+from ...armdog.channels import DIM, OBJECT_STATE, STATE_NAMES, state_names  # noqa: F401  (imports nothing)
+
 CAMERAS = ("head", "wrist")  # the observation's cameras, in the order the dataset lists them
 CONTROL_HZ = 30  # the rate commands are applied at: two control steps per 15 Hz policy step
 PHYSICS_HZ = 600  # 20 physics steps per control step; robosuite's default 500 Hz does not divide 30 Hz
@@ -25,22 +26,13 @@ ROBOSUITE_DIM = 10
 ARM = slice(0, 6)
 GRIPPER = 6
 BASE = slice(7, 10)
-# The cube's position in the base frame, where the env's `object_in_state` puts it (the converter's `OBJECT_STATE`).
-OBJECT = slice(10, 13)
+# The cube's position in the base frame, where the env's `object_in_state` puts it.
+OBJECT = OBJECT_STATE
 BASE_SPEED = 1.0  # m/s per unit command (velocity servo on the base slide joints, ctrlrange +-1)
 YAW_RATE = 1.5  # rad/s per unit command (velocity servo on the yaw joint, ctrlrange +-1.5)
 GRIPPER_OPEN_ANGLE = -1.57  # finger joint angle when fully open; 0 is closed
 
-NAMES = [f"arm_{i}" for i in range(6)] + ["gripper", "base_vx", "base_vy", "base_wz"] + [f"pad_{i}" for i in range(4)]
-OBJECT_NAMES = ["object_x", "object_y", "object_z"]  # the converter's names of the same channels
-
-
-def state_names(object_in_state: bool = False) -> list[str]:
-    """The 14 state channels' names: `NAMES`, with `OBJECT_NAMES` in `OBJECT` under `object_in_state`."""
-    names = list(NAMES)
-    if object_in_state:
-        names[OBJECT] = OBJECT_NAMES
-    return names
+NAMES = STATE_NAMES  # the converter's channel names
 
 
 def _vector(x: np.ndarray, dim: int, what: str) -> np.ndarray:
