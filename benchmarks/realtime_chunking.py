@@ -15,13 +15,15 @@ latency below is in simulated seconds, which is what the robot experiences. Mode
   previous one executes, then switched to as they arrive, past the actions the delay consumed;
 - `rtc`: the same with LeRobot's real-time chunking guidance toward the unexecuted actions.
 
-Both asynchronous modes start the next chunk when 40 of the 48 actions are left (replanning about
-every 8 actions, as `lerobot-eval` runs the checkpoint) and RTC blends over 32 actions. Writes
+Both asynchronous modes start the next chunk when `action_horizon - n_action_steps` of the
+checkpoint's actions are left (40 of 48: replanning about every 8 actions, as `lerobot-eval` runs
+it) and RTC blends over two thirds of the chunk (32 of 48). Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
 and `commands.png` (commanded trajectories across boundaries) into `--work`, and the section of
-BENCHMARKS.md. Episodes already recorded in `--work` are not run again.
+BENCHMARKS.md (`--section NAME`: the section between `<!-- realtime-chunking:NAME:begin/end -->`).
+Episodes already recorded in `--work` are not run again.
 """
 
 from __future__ import annotations
@@ -45,14 +47,35 @@ from common import FIGURES, FIGURES_LINK, replace_section  # noqa: E402
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
 FIRST_SEED = 1000
 POLICY_HZ = 15
-MODES = {
-    "sync": ["--inference.type=sync"],
-    "naive": ["--inference.type=rtc", "--inference.queue_threshold=40", "--inference.rtc.execution_horizon=32",
-              "--inference.rtc.max_guidance_weight=1e-9"],
-    "rtc": ["--inference.type=rtc", "--inference.queue_threshold=40", "--inference.rtc.execution_horizon=32"],
-}  # fmt: skip
+MODES = ("sync", "naive", "rtc")
 ARM, BASE = slice(0, 6), slice(7, 10)  # command channels (the record's command rows start with the time)
-MARKERS = ("<!-- realtime-chunking:begin -->", "<!-- realtime-chunking:end -->")
+
+
+def markers(section: str) -> tuple[str, str]:
+    """BENCHMARKS.md markers of a section; the unnamed one is the first measurement's."""
+    name = f"realtime-chunking:{section}" if section else "realtime-chunking"
+    return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+
+
+def mode_flags(checkpoint: Path) -> dict[str, list[str]]:
+    """`lerobot-rollout` flags per mode for the checkpoint's chunk (`action_horizon`, `n_action_steps`)."""
+    path = checkpoint / "config.json"
+    if not path.is_file():
+        raise SystemExit(f"{checkpoint} has no config.json; expected a DECOWAM `pretrained_model` folder.")
+    config = json.loads(path.read_text())
+    horizon, steps = config["action_horizon"], config["n_action_steps"]
+    if not 0 < steps < horizon:
+        raise SystemExit(
+            f"{checkpoint} executes {steps} of its {horizon} actions per chunk; asynchronous modes need "
+            "fewer executed than predicted (`--policy.n_action_steps` below `action_horizon`)."
+        )
+    asynchronous = [
+        "--inference.type=rtc",
+        f"--inference.queue_threshold={horizon - steps}",
+        f"--inference.rtc.execution_horizon={round(2 * horizon / 3)}",
+    ]
+    return {"sync": ["--inference.type=sync"], "naive": [*asynchronous, "--inference.rtc.max_guidance_weight=1e-9"],
+            "rtc": asynchronous}  # fmt: skip
 
 
 def measured_latency(checkpoint: Path) -> float:
@@ -86,7 +109,7 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
             f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
             f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
             "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
-            *MODES[mode],
+            *mode_flags(checkpoint)[mode],
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:
@@ -183,6 +206,7 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per episode")
     parser.add_argument("--work", type=Path, default=REPO / "outputs" / "bench" / "rtc")
     parser.add_argument("--no-benchmarks-md", action="store_true", help="leave BENCHMARKS.md as it is")
+    parser.add_argument("--section", default="", help="name of the BENCHMARKS.md section to write (default: the first)")
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
     latencies = {}
@@ -207,13 +231,14 @@ def main() -> None:
     (args.work / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     if not args.no_benchmarks_md:
-        update_benchmarks_md(lines, figure)
+        update_benchmarks_md(lines, figure, args.section)
 
 
-def update_benchmarks_md(lines: list[str], figure: Path) -> None:
-    shutil.copyfile(figure, FIGURES / "rtc_commands.png")
-    block = ["", *lines, "", f"![commands across chunk boundaries]({FIGURES_LINK}/rtc_commands.png)", ""]
-    replace_section(REPO / "BENCHMARKS.md", *MARKERS, block)
+def update_benchmarks_md(lines: list[str], figure: Path, section: str) -> None:
+    name = f"rtc_commands_{section}.png" if section else "rtc_commands.png"
+    shutil.copyfile(figure, FIGURES / name)
+    block = ["", *lines, "", f"![commands across chunk boundaries]({FIGURES_LINK}/{name})", ""]
+    replace_section(REPO / "BENCHMARKS.md", *markers(section), block)
 
 
 if __name__ == "__main__":

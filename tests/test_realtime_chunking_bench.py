@@ -1,0 +1,55 @@
+"""The deployment benchmark's schedule: when the next chunk starts and how far RTC guides, per checkpoint."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+from lerobot_decowam.configuration_decowam import DecowamConfig
+
+SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "realtime_chunking.py"
+
+
+@pytest.fixture(scope="module")
+def bench():
+    spec = importlib.util.spec_from_file_location("realtime_chunking_bench", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def saved(tmp_path: Path, **fields) -> Path:
+    """A `pretrained_model` folder's config, written as training saves it."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    DecowamConfig(preset="tiny", **fields)._save_pretrained(tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize(
+    ("horizon", "steps", "threshold", "guided"), [(48, 8, 40, 32), (24, 8, 16, 16), (24, 4, 20, 16)]
+)
+def test_the_next_chunk_starts_as_lerobot_eval_replans_and_rtc_guides_over_two_thirds(
+    bench, tmp_path, horizon, steps, threshold, guided
+):
+    flags = bench.mode_flags(saved(tmp_path, action_horizon=horizon, n_action_steps=steps))
+    assert flags["sync"] == ["--inference.type=sync"]
+    assert f"--inference.queue_threshold={threshold}" in flags["rtc"]
+    assert f"--inference.rtc.execution_horizon={guided}" in flags["rtc"]
+    assert flags["naive"] == [*flags["rtc"], "--inference.rtc.max_guidance_weight=1e-9"]
+
+
+def test_a_checkpoint_that_executes_its_whole_chunk_or_is_no_checkpoint_is_one_sentence(bench, tmp_path):
+    with pytest.raises(SystemExit, match=r"executes 24 of its 24 actions per chunk; asynchronous modes need fewer"):
+        bench.mode_flags(saved(tmp_path / "whole", action_horizon=24, n_action_steps=24))
+    with pytest.raises(SystemExit, match=r"has no config.json; expected a DECOWAM `pretrained_model` folder"):
+        bench.mode_flags(tmp_path / "missing")
+
+
+def test_each_named_section_has_its_own_markers(bench):
+    assert bench.markers("") == ("<!-- realtime-chunking:begin -->", "<!-- realtime-chunking:end -->")
+    begin, end = bench.markers("short-stage2")
+    assert begin == "<!-- realtime-chunking:short-stage2:begin -->" and end.endswith(":short-stage2:end -->")
