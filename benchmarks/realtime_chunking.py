@@ -23,7 +23,8 @@ consecutive commands of the arm joints and of the base velocity, and the largest
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
 and `commands.png` (commanded trajectories across boundaries) into `--work`, and the section of
 BENCHMARKS.md (`--section NAME`: the section between `<!-- realtime-chunking:NAME:begin/end -->`).
-Episodes already recorded in `--work` are not run again.
+Episodes already recorded in `--work` are not run again. `--latencies 0:sync,1.3` runs only
+synchronous execution without delay and every mode at 1.3 s.
 """
 
 from __future__ import annotations
@@ -55,6 +56,30 @@ def markers(section: str) -> tuple[str, str]:
     """BENCHMARKS.md markers of a section; the unnamed one is the first measurement's."""
     name = f"realtime-chunking:{section}" if section else "realtime-chunking"
     return f"<!-- {name}:begin -->", f"<!-- {name}:end -->"
+
+
+def latency_modes(text: str) -> list[tuple[str, list[str]]]:
+    """`--latencies` as (latency, its modes): items `LATENCY` (every mode) or `LATENCY:MODE+MODE`,
+    a latency in simulated seconds or `measured`; `0:sync,1.3` -> [("0", ["sync"]), ("1.3", MODES)]."""
+    out = []
+    for item in text.split(","):
+        latency, _, modes = item.partition(":")
+        chosen = modes.split("+") if modes else list(MODES)
+        unknown = [mode for mode in chosen if mode not in MODES]
+        if unknown or not latency or (latency != "measured" and not _is_number(latency)):
+            raise SystemExit(
+                f"--latencies item {item!r} must be LATENCY or LATENCY:MODE+MODE, a latency in seconds or "
+                f"`measured` and modes among {', '.join(MODES)}."
+            )
+        out.append((latency, chosen))
+    return out
+
+
+def _is_number(text: str) -> bool:
+    try:
+        return float(text) >= 0
+    except ValueError:
+        return False
 
 
 def mode_flags(checkpoint: Path) -> dict[str, list[str]]:
@@ -165,7 +190,10 @@ def plot(work: Path, latency_key: str, seed: int) -> Path:
 
     figure, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for mode in MODES:
-        record = json.loads((work / f"{mode}_{latency_key}" / f"seed_{seed:06d}.json").read_text())
+        path = work / f"{mode}_{latency_key}" / f"seed_{seed:06d}.json"
+        if not path.is_file():
+            continue  # a mode not run at this latency
+        record = json.loads(path.read_text())
         commands = np.asarray(record["commands"])
         axes[0].step(commands[:, 0], commands[:, 1 + 1], where="post", label=mode)
         axes[1].step(commands[:, 0], commands[:, 1 + 7], where="post", label=mode)
@@ -201,7 +229,9 @@ def main() -> None:
     parser.add_argument("--checkpoint", type=Path, required=True, help="a DECOWAM `pretrained_model` folder")
     parser.add_argument("--task", default="PickPlaceNear-v0")
     parser.add_argument("--seeds", type=int, default=10)
-    parser.add_argument("--latencies", default="measured,1.3", help="simulated seconds per chunk, or `measured`")
+    parser.add_argument(
+        "--latencies", default="measured,1.3", help="simulated seconds per chunk or `measured`, each with `:MODE+MODE`"
+    )
     parser.add_argument("--time-scale", type=float, default=0.25)
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per episode")
     parser.add_argument("--work", type=Path, default=REPO / "outputs" / "bench" / "rtc")
@@ -209,14 +239,16 @@ def main() -> None:
     parser.add_argument("--section", default="", help="name of the BENCHMARKS.md section to write (default: the first)")
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    latencies = {}
-    for item in args.latencies.split(","):
-        latencies[item] = measured_latency(args.checkpoint) if item == "measured" else float(item)
+    mode_flags(args.checkpoint)  # a checkpoint that cannot run asynchronously stops here, before any rollout
+    plan = latency_modes(args.latencies)
     results: dict[str, dict] = {}
-    for key, latency in latencies.items():
+    latencies = []
+    for key, modes in plan:
+        latency = measured_latency(args.checkpoint) if key == "measured" else float(key)
+        latencies.append(latency)
         label = f"{latency:.2f}" + (" (measured)" if key == "measured" else "")
-        results[label] = {}
-        for mode in MODES:
+        results.setdefault(label, {})
+        for mode in modes:
             out = args.work / f"{mode}_{latency:.2f}"
             episodes = [
                 episode_measures(rollout(args.checkpoint, args, mode, latency, FIRST_SEED + i, out))
@@ -224,7 +256,7 @@ def main() -> None:
             ]
             results[label][mode] = summarize(episodes)
             print(label, mode, json.dumps(results[label][mode]), flush=True)
-    figure = plot(args.work, f"{max(latencies.values()):.2f}", FIRST_SEED)
+    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
     lines = table(results)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import re
 import sys
 from pathlib import Path
 
@@ -53,3 +54,11 @@ def test_each_named_section_has_its_own_markers(bench):
     assert bench.markers("") == ("<!-- realtime-chunking:begin -->", "<!-- realtime-chunking:end -->")
     begin, end = bench.markers("short-stage2")
     assert begin == "<!-- realtime-chunking:short-stage2:begin -->" and end.endswith(":short-stage2:end -->")
+
+
+def test_each_latency_runs_the_modes_it_names_and_a_wrong_item_is_one_sentence(bench):
+    assert bench.latency_modes("0:sync,1.3") == [("0", ["sync"]), ("1.3", ["sync", "naive", "rtc"])]
+    assert bench.latency_modes("measured:naive+rtc") == [("measured", ["naive", "rtc"])]
+    for wrong in ("1.3:fast", "soon", "-1", ":sync"):
+        with pytest.raises(SystemExit, match=rf"--latencies item '{re.escape(wrong)}' must be LATENCY or LATENCY:MODE"):
+            bench.latency_modes(wrong)
