@@ -17,7 +17,8 @@ latency below is in simulated seconds, which is what the robot experiences. Mode
 
 Both asynchronous modes start the next chunk when `action_horizon - n_action_steps` of the
 checkpoint's actions are left (40 of 48: replanning about every 8 actions, as `lerobot-eval` runs
-it) and RTC blends over two thirds of the chunk (32 of 48). Writes
+it), or earlier where the latency would otherwise empty the queue first (at most the whole
+chunk), and RTC blends over two thirds of the chunk (32 of 48). Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
@@ -31,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shutil
 import statistics
@@ -82,8 +84,9 @@ def _is_number(text: str) -> bool:
         return False
 
 
-def mode_flags(checkpoint: Path) -> dict[str, list[str]]:
-    """`lerobot-rollout` flags per mode for the checkpoint's chunk (`action_horizon`, `n_action_steps`)."""
+def mode_flags(checkpoint: Path, latency: float = 0.0) -> dict[str, list[str]]:
+    """`lerobot-rollout` flags per mode for the checkpoint's chunk (`action_horizon`, `n_action_steps`)
+    at `latency` simulated seconds per chunk."""
     path = checkpoint / "config.json"
     if not path.is_file():
         raise SystemExit(f"{checkpoint} has no config.json; expected a DECOWAM `pretrained_model` folder.")
@@ -94,9 +97,12 @@ def mode_flags(checkpoint: Path) -> dict[str, list[str]]:
             f"{checkpoint} executes {steps} of its {horizon} actions per chunk; asynchronous modes need "
             "fewer executed than predicted (`--policy.n_action_steps` below `action_horizon`)."
         )
+    # The next chunk arrives `latency` after it is asked for; asked for with fewer actions left, the
+    # queue runs dry first and the robot waits, as in synchronous execution.
+    threshold = min(horizon, max(horizon - steps, math.ceil(latency * POLICY_HZ) + 1))
     asynchronous = [
         "--inference.type=rtc",
-        f"--inference.queue_threshold={horizon - steps}",
+        f"--inference.queue_threshold={threshold}",
         f"--inference.rtc.execution_horizon={round(2 * horizon / 3)}",
     ]
     return {"sync": ["--inference.type=sync"], "naive": [*asynchronous, "--inference.rtc.max_guidance_weight=1e-9"],
@@ -134,7 +140,7 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
             f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
             f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
             "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
-            *mode_flags(checkpoint)[mode],
+            *mode_flags(checkpoint, latency)[mode],
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:

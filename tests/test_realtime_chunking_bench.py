@@ -31,12 +31,13 @@ def saved(tmp_path: Path, **fields) -> Path:
 
 
 @pytest.mark.parametrize(
-    ("horizon", "steps", "threshold", "guided"), [(48, 8, 40, 32), (24, 8, 16, 16), (24, 4, 20, 16)]
+    ("horizon", "steps", "latency", "threshold", "guided"),
+    [(48, 8, 1.3, 40, 32), (24, 8, 0.14, 16, 16), (24, 4, 0.0, 20, 16), (24, 8, 1.3, 21, 16), (24, 8, 2.0, 24, 16)],
 )
-def test_the_next_chunk_starts_as_lerobot_eval_replans_and_rtc_guides_over_two_thirds(
-    bench, tmp_path, horizon, steps, threshold, guided
+def test_the_next_chunk_starts_as_lerobot_eval_replans_or_before_the_latency_empties_the_queue(
+    bench, tmp_path, horizon, steps, latency, threshold, guided
 ):
-    flags = bench.mode_flags(saved(tmp_path, action_horizon=horizon, n_action_steps=steps))
+    flags = bench.mode_flags(saved(tmp_path, action_horizon=horizon, n_action_steps=steps), latency)
     assert flags["sync"] == ["--inference.type=sync"]
     assert f"--inference.queue_threshold={threshold}" in flags["rtc"]
     assert f"--inference.rtc.execution_horizon={guided}" in flags["rtc"]
