@@ -84,9 +84,11 @@ def _is_number(text: str) -> bool:
         return False
 
 
-def mode_flags(checkpoint: Path, latency: float = 0.0) -> dict[str, list[str]]:
-    """`lerobot-rollout` flags per mode for the checkpoint's chunk (`action_horizon`, `n_action_steps`)
-    at `latency` simulated seconds per chunk."""
+def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0) -> list[str]:
+    """`lerobot-rollout` flags of `mode` for the checkpoint's chunk (`action_horizon`,
+    `n_action_steps`) at `latency` simulated seconds per chunk."""
+    if mode == "sync":
+        return ["--inference.type=sync"]
     path = checkpoint / "config.json"
     if not path.is_file():
         raise SystemExit(f"{checkpoint} has no config.json; expected a DECOWAM `pretrained_model` folder.")
@@ -100,13 +102,12 @@ def mode_flags(checkpoint: Path, latency: float = 0.0) -> dict[str, list[str]]:
     # The next chunk arrives `latency` after it is asked for; asked for with fewer actions left, the
     # queue runs dry first and the robot waits, as in synchronous execution.
     threshold = min(horizon, max(horizon - steps, math.ceil(latency * POLICY_HZ) + 1))
-    asynchronous = [
+    flags = [
         "--inference.type=rtc",
         f"--inference.queue_threshold={threshold}",
         f"--inference.rtc.execution_horizon={round(2 * horizon / 3)}",
     ]
-    return {"sync": ["--inference.type=sync"], "naive": [*asynchronous, "--inference.rtc.max_guidance_weight=1e-9"],
-            "rtc": asynchronous}  # fmt: skip
+    return [*flags, "--inference.rtc.max_guidance_weight=1e-9"] if mode == "naive" else flags
 
 
 def measured_latency(checkpoint: Path) -> float:
@@ -140,7 +141,7 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
             f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
             f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
             "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
-            *mode_flags(checkpoint, latency)[mode],
+            *mode_flags(checkpoint, mode, latency),
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:
@@ -245,8 +246,10 @@ def main() -> None:
     parser.add_argument("--section", default="", help="name of the BENCHMARKS.md section to write (default: the first)")
     args = parser.parse_args()
     args.work.mkdir(parents=True, exist_ok=True)
-    mode_flags(args.checkpoint)  # a checkpoint that cannot run asynchronously stops here, before any rollout
     plan = latency_modes(args.latencies)
+    for _, modes in plan:  # a checkpoint that cannot run a planned mode stops here, before any rollout
+        for mode in modes:
+            mode_flags(args.checkpoint, mode)
     results: dict[str, dict] = {}
     latencies = []
     for key, modes in plan:

@@ -37,18 +37,23 @@ def saved(tmp_path: Path, **fields) -> Path:
 def test_the_next_chunk_starts_as_lerobot_eval_replans_or_before_the_latency_empties_the_queue(
     bench, tmp_path, horizon, steps, latency, threshold, guided
 ):
-    flags = bench.mode_flags(saved(tmp_path, action_horizon=horizon, n_action_steps=steps), latency)
-    assert flags["sync"] == ["--inference.type=sync"]
-    assert f"--inference.queue_threshold={threshold}" in flags["rtc"]
-    assert f"--inference.rtc.execution_horizon={guided}" in flags["rtc"]
-    assert flags["naive"] == [*flags["rtc"], "--inference.rtc.max_guidance_weight=1e-9"]
+    checkpoint = saved(tmp_path, action_horizon=horizon, n_action_steps=steps)
+    assert bench.mode_flags(checkpoint, "sync", latency) == ["--inference.type=sync"]
+    rtc = bench.mode_flags(checkpoint, "rtc", latency)
+    assert f"--inference.queue_threshold={threshold}" in rtc
+    assert f"--inference.rtc.execution_horizon={guided}" in rtc
+    assert bench.mode_flags(checkpoint, "naive", latency) == [*rtc, "--inference.rtc.max_guidance_weight=1e-9"]
 
 
-def test_a_checkpoint_that_executes_its_whole_chunk_or_is_no_checkpoint_is_one_sentence(bench, tmp_path):
+def test_a_checkpoint_that_executes_its_whole_chunk_or_is_no_checkpoint_is_one_sentence_when_asynchronous(
+    bench, tmp_path
+):
     with pytest.raises(SystemExit, match=r"executes 24 of its 24 actions per chunk; asynchronous modes need fewer"):
-        bench.mode_flags(saved(tmp_path / "whole", action_horizon=24, n_action_steps=24))
+        bench.mode_flags(saved(tmp_path / "whole", action_horizon=24, n_action_steps=24), "rtc")
     with pytest.raises(SystemExit, match=r"has no config.json; expected a DECOWAM `pretrained_model` folder"):
-        bench.mode_flags(tmp_path / "missing")
+        bench.mode_flags(tmp_path / "missing", "naive")
+    whole = saved(tmp_path / "synchronous", action_horizon=24, n_action_steps=24)
+    assert bench.mode_flags(whole, "sync") == ["--inference.type=sync"]  # runs synchronously all the same
 
 
 def test_each_named_section_has_its_own_markers(bench):
