@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -11,17 +10,15 @@ import pytest
 import torch
 from safetensors.torch import load_file, save_file
 
+from .scripts import load_script
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "closed_loop.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
     """The script, which puts `benchmarks/` on the path for the modules it is built from."""
-    spec = importlib.util.spec_from_file_location("closed_loop_bench", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "closed_loop_bench")
 
 
 @pytest.fixture(scope="module")

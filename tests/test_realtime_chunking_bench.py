@@ -2,25 +2,21 @@
 
 from __future__ import annotations
 
-import importlib.util
 import re
-import sys
 from pathlib import Path
 
 import pytest
 
 from lerobot_decowam.configuration_decowam import DecowamConfig
 
+from .scripts import load_script
+
 SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "realtime_chunking.py"
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("realtime_chunking_bench", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_script(SCRIPT, "realtime_chunking_bench")
 
 
 def saved(tmp_path: Path, **fields) -> Path:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import shutil
@@ -18,6 +17,7 @@ import pytest
 from lerobot_decowam.armdog.convert import ConversionError, convert
 from lerobot_decowam.armdog.synthetic import write_synthetic_corpus, write_synthetic_episode
 
+from ..scripts import load_script
 from .conftest import REPO_ROOT
 
 SCRIPT = REPO_ROOT / "converters" / "armdog_to_lerobot.py"
@@ -153,9 +153,7 @@ def cli(capsys, monkeypatch):
     import huggingface_hub.constants
 
     monkeypatch.setattr(huggingface_hub.constants, "HF_HUB_OFFLINE", True)
-    spec = importlib.util.spec_from_file_location("armdog_to_lerobot", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script(SCRIPT, "armdog_to_lerobot")
 
     def run(*args: str) -> tuple[int, str, str]:
         capsys.readouterr()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import importlib.util
 import json
 
 import pytest
@@ -12,6 +11,7 @@ from lerobot_decowam.armdog.convert import ConversionError, convert
 from lerobot_decowam.armdog.splits import compute_splits, load_split_spec
 from lerobot_decowam.armdog.synthetic import write_synthetic_episode
 
+from ..scripts import load_script
 from .conftest import REPO_ROOT
 
 SPEC = {"train": ["box_move", "bottle_*"], "val": ["box_val__*"]}
@@ -178,9 +178,7 @@ def test_a_split_that_names_no_task_folder_is_refused(raw_root, fast_config, tmp
 
 def test_the_converter_cli_reports_a_bad_splits_file_in_one_line(raw_root, tmp_path, capsys):
     """The converter script's `main` (run in this process; `test_cli` runs the script itself)."""
-    spec = importlib.util.spec_from_file_location("armdog_to_lerobot", REPO_ROOT / "converters/armdog_to_lerobot.py")
-    cli = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cli)
+    cli = load_script(REPO_ROOT / "converters/armdog_to_lerobot.py", "armdog_to_lerobot")
     write_synthetic_episode(raw_root / "box_move/ep0.hdf5", seconds=2.0)
     path = tmp_path / "splits.yaml"
     path.write_text("train: box_move\n")
