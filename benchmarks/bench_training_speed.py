@@ -33,17 +33,22 @@ def step_seconds(log: str) -> float:
     return statistics.mean(intervals[1:])
 
 
-def train(args, workers: int, cache: Path | None, out: Path) -> float:
+def train(
+    args, workers: int, cache: Path | None, out: Path, recipe: list[str] = RECIPE, env: dict[str, str] | None = None
+) -> float:
+    """Seconds per step of one `lerobot-train` run of `recipe` (with `env` added to the environment)."""
     command = [
         sys.executable, "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id={args.repo_id}",
-        f"--dataset.root={args.dataset_root}", "--dataset.video_backend=pyav", *RECIPE, "--policy.device=cpu",
+        f"--dataset.root={args.dataset_root}", "--dataset.video_backend=pyav", *recipe, "--policy.device=cpu",
         "--policy.push_to_hub=false", f"--num_workers={workers}", "--wandb.enable=false",
         f"--steps={args.steps}", f"--log_freq={args.steps // 4}", f"--save_freq={10 * args.steps}",
         f"--output_dir={out}",
     ]  # fmt: skip
     if cache is not None:
         command.append(f"--policy.latent_cache={cache}")
-    result = subprocess.run(command, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1"})
+    result = subprocess.run(
+        command, capture_output=True, text=True, env={**os.environ, "HF_HUB_OFFLINE": "1", **(env or {})}
+    )
     if result.returncode != 0:
         sys.exit(result.stderr[-3000:])
     return step_seconds(result.stdout + result.stderr)

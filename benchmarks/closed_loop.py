@@ -105,7 +105,7 @@ from closed_loop_models import (  # noqa: E402
     trained,
 )
 from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label, start_gains, update_benchmarks_md  # noqa: E402
-from common import REPO, run  # noqa: E402
+from common import CACHED_LAYOUT_ARGS, CACHED_LAYOUT_ENV, REPO, run  # noqa: E402
 
 
 def record(
@@ -236,16 +236,19 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
                 extra.append(f"--policy.vae_model_id={work / 'tiny_vae'}")  # this folder's copy, whose fit counts
         else:
             before = starts["resume_from"]
+        layout = CACHED_LAYOUT_ENV if spec["family"] in DECOWAM_FAMILIES and cache is not None else None
         run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}", *extra,
-             f"--output_dir={out}"], log)  # fmt: skip
+             f"--output_dir={out}"], log, layout)  # fmt: skip
         if "continues" in spec:  # its curves and step timers count from step 0, as a run of its own would
             log.write_text("".join(path.read_text() for path in run_logs(source)) + log.read_text())
         elapsed = before + time.perf_counter() - started
     else:
         extra = [f"--policy.backbone_path={checkpoint(work, spec['backbone'])}"] if "backbone" in spec else []
+        layout = None
         if cache is not None and spec["family"] in DECOWAM_FAMILIES:
-            extra.append(f"--policy.latent_cache={cache}")
-        run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], work / f"{name}.log")
+            extra += [f"--policy.latent_cache={cache}", *CACHED_LAYOUT_ARGS]
+            layout = CACHED_LAYOUT_ENV
+        run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], work / f"{name}.log", layout)
         elapsed = time.perf_counter() - started
     timing.write_text(f"{elapsed:.0f}")
     return elapsed

@@ -14,6 +14,12 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 # Everything runs offline; MuJoCo renders headless.
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
+# The CPU layout of a DECOWAM run from its latent cache (BENCHMARKS.md, "Training steps per second
+# under each CPU layout"): the `tiny` model gains nothing from a second intra-op thread, so the
+# update runs on one core and the dataloader worker (`--num_workers=1`) on the other, decoding
+# with torchcodec; the frames it decodes go unused, since the cache holds their latents.
+CACHED_LAYOUT_ENV = {"OMP_NUM_THREADS": "1"}
+CACHED_LAYOUT_ARGS = ["--dataset.video_backend=torchcodec"]
 FIGURES = REPO / "benchmarks" / "figures"  # plots and videos that BENCHMARKS.md links
 FIGURES_LINK = FIGURES.relative_to(REPO).as_posix()  # ... as BENCHMARKS.md, at the root, links them
 
@@ -64,11 +70,12 @@ def replace_section(markdown: Path, begin: str, end: str, lines: list[str]) -> N
     markdown.write_text(text)
 
 
-def run(command: list[str], log: Path) -> None:
-    """Run `command` from the repository root with its output in `log`; stop with the log's tail if it fails."""
+def run(command: list[str], log: Path, env: dict[str, str] | None = None) -> None:
+    """Run `command` from the repository root with its output in `log` (`env` added to the environment);
+    stop with the log's tail if it fails."""
     print("$", " ".join(command), flush=True)
     with log.open("w") as handle:
-        result = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env=ENV, cwd=REPO)
+        result = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env={**ENV, **(env or {})}, cwd=REPO)
     if result.returncode != 0:
         sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")
 

@@ -5,7 +5,8 @@
 
 1. records `--demos` successful expert demonstrations from seed 0 on (`sim.pusht_expert`, the
    push planner; `sim.aloha_expert`, the scripted bimanual expert);
-2. trains every model with `lerobot-train` on them, with no dimension flags (widths and channel
+2. trains every model with `lerobot-train` on them (DECOWAM from the dataset's latent cache, whose
+   build time counts in its budget), with no dimension flags (widths and channel
    roles come from the dataset) and, like the legged benchmark, replanning every 8 actions;
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses;
@@ -23,11 +24,20 @@ import argparse
 import json
 import statistics
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import FIGURES_LINK, REPO, example_videos, replace_section, run  # noqa: E402
+from common import (  # noqa: E402
+    CACHED_LAYOUT_ARGS,
+    CACHED_LAYOUT_ENV,
+    FIGURES_LINK,
+    REPO,
+    example_videos,
+    replace_section,
+    run,
+)
 
 EVAL_SEED = 1000
 LOG_FREQ = 100
@@ -49,10 +59,14 @@ SIMS = {
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
                  ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10),
 }  # fmt: skip
-# The legged benchmark's CPU recipes (see BENCHMARKS.md), each replanning every 8 actions.
+# DECOWAM's policy fields; its latent cache is built with the same ones.
+DECOWAM_FIELDS = {"preset": "tiny", "n_action_steps": "8", "optimizer_lr": "3e-4", "action_horizon": "24"}
+# The legged benchmark's CPU recipes (see BENCHMARKS.md), each replanning every 8 actions. DECOWAM
+# trains from the dataset's latent cache in the legged benchmark's CPU layout (`closed_loop.py`),
+# for about Diffusion Policy's training time.
 MODELS = {
-    "decowam": ["--policy.type=decowam", "--policy.preset=tiny", "--policy.n_action_steps=8",
-                "--policy.optimizer_lr=3e-4", "--batch_size=8", "--steps=3000"],
+    "decowam": ["--policy.type=decowam", *(f"--policy.{key}={value}" for key, value in DECOWAM_FIELDS.items()),
+                "--batch_size=8", "--steps=12000"],
     "act": ["--policy.type=act", "--policy.pretrained_backbone_weights=null", "--policy.n_action_steps=8",
             "--policy.chunk_size=48", "--policy.optimizer_lr=1e-4", "--policy.optimizer_lr_backbone=1e-4",
             "--batch_size=8", "--steps=2000"],
@@ -75,17 +89,41 @@ def record(work: Path, sim: Sim, demos: int) -> Path:
     return data
 
 
+def latent_cache(work: Path, data: Path, sim: Sim) -> tuple[Path, float]:
+    """DECOWAM's latent cache of `data` (built once per work folder) and the seconds its build took."""
+    from lerobot_decowam.backbone.latent_cache import build_seconds
+
+    saved = work / "latent_cache.json"
+    if not saved.is_file():
+        log = work / "latent_cache.log"
+        started = time.perf_counter()
+        sets = [option for key, value in DECOWAM_FIELDS.items() for option in ("--set", f"{key}={value}")]
+        run([sys.executable, "-m", "lerobot_decowam.cli.cache_latents", "--dataset-root", str(data),
+             "--repo-id", sim.repo_id, *sets], log)  # fmt: skip
+        path = log.read_text().strip().rsplit("--policy.latent_cache=", 1)[-1]
+        seconds = build_seconds(path)  # that of the build, where a matching cache existed already
+        seconds = round(time.perf_counter() - started) if seconds is None else seconds
+        saved.write_text(json.dumps({"path": path, "seconds": seconds}))
+    cache = json.loads(saved.read_text())
+    return Path(cache["path"]), float(cache["seconds"])
+
+
 def train(work: Path, data: Path, sim: Sim, name: str, steps: int | None) -> float:
-    """Train `name` (skipped when done); returns its training time in seconds from LeRobot's step timers."""
+    """Train `name` (skipped when done); returns its training time in seconds from LeRobot's step timers,
+    DECOWAM's with its latent cache's build time."""
     log, log_freq = work / f"{name}.log", LOG_FREQ if steps is None else 1
+    extra, layout, cache_seconds = [], None, 0.0
+    if name == "decowam":
+        cache, cache_seconds = latent_cache(work, data, sim)
+        extra, layout = [f"--policy.latent_cache={cache}", *CACHED_LAYOUT_ARGS], CACHED_LAYOUT_ENV
     if not checkpoint(work, name).is_dir():
         args = [a for a in MODELS[name] if steps is None or not a.startswith("--steps=")]
         args += [] if steps is None else [f"--steps={steps}"]
         run([sys.executable, "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id={sim.repo_id}",
              f"--dataset.root={data}", "--dataset.video_backend=pyav", "--policy.device=cpu",
              "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", "--save_freq=1000",
-             f"--log_freq={log_freq}", *args, f"--output_dir={work / name}"], log)  # fmt: skip
-    return step_seconds(log, log_freq)
+             f"--log_freq={log_freq}", *args, *extra, f"--output_dir={work / name}"], log, layout)  # fmt: skip
+    return cache_seconds + step_seconds(log, log_freq)
 
 
 def step_seconds(log: Path, log_freq: int) -> float:

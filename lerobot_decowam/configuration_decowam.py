@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from lerobot.configs import FeatureType, PolicyFeature, PreTrainedConfig
+from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
 from lerobot.policies.fastwam.configuration_fastwam import WAN22_DIFFUSERS_MODEL_ID, WAN_T5_TOKENIZER_ID, FastWAMConfig
 from lerobot.policies.rtc.configuration_rtc import RTCConfig
@@ -16,6 +17,7 @@ from lerobot.utils.constants import OBS_STATE
 
 from .cameras import is_camera_key
 from .interface import INTERFACE_FIELDS, Interface, interface_from_dataset, interface_from_features
+from .optimizer import FusedAdamWConfig
 from .presets import get_preset
 
 # The sides every encoded frame needs: the sampler's check (`DecowamWorldModel._prepare`).
@@ -158,6 +160,8 @@ class DecowamConfig(FastWAMConfig):
     scheduler_decay_steps: int | None = None
     scheduler_warmup_steps: int = 0
     scheduler_decay_lr: float = 3.0e-6
+    # AdamW's fused kernel (`optimizer.py`): the same update as FastWAM's unfused AdamW, in one pass.
+    optimizer_fused: bool = True
 
     # Stage-2 path switches (the paper's ablation rows).
     use_adapters: bool = True
@@ -369,6 +373,10 @@ class DecowamConfig(FastWAMConfig):
                 f"`scheduler_decay_lr` ({self.scheduler_decay_lr}) must lie between 0 and `optimizer_lr` "
                 f"({self.optimizer_lr}): the schedule decays from `optimizer_lr` to it."
             )
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        optimizer = FusedAdamWConfig if self.optimizer_fused else AdamWConfig
+        return optimizer(lr=self.optimizer_lr, weight_decay=self.optimizer_weight_decay)
 
     def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig | None:
         if self.scheduler_decay_steps is None:
