@@ -146,6 +146,9 @@ def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool) -> dic
         length = [f"--env.episode_length={sim.smoke_steps}"] if smoke else []
         run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
              *sim.eval_args, *length, f"--eval.n_episodes={episodes}", "--eval.batch_size=2",
+             # LeRobot's asynchronous envs start their workers by forkserver, in which the gym
+             # package was never imported, so `gym_pusht/...` is not registered there.
+             "--eval.use_async_envs=false",
              f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
             work / f"{name}_eval.log")  # fmt: skip
     return json.loads(info.read_text())["overall"]
