@@ -193,9 +193,11 @@ def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, mod
     (data / "meta" / "armdog").mkdir(parents=True)
     (data / "meta" / "armdog" / "splits.json").write_text(json.dumps({"splits": {"train": {"episode_indices": [0]}}}))
     commands: list[list[str]] = []
+    layouts: list[dict | None] = []
 
-    def lerobot_train(command: list[str], log: Path) -> None:
+    def lerobot_train(command: list[str], log: Path, env: dict | None = None) -> None:
         commands.append(command)
+        layouts.append(env)
         out = Path(next(arg for arg in command if arg.startswith("--output_dir=")).partition("=")[2])
         steps = int(next(arg for arg in reversed(command) if arg.startswith("--steps=")).partition("=")[2])
         for step in range(models.SAVE_FREQ, steps + 1, models.SAVE_FREQ):
@@ -209,14 +211,19 @@ def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, mod
         last.symlink_to(f"{steps:06d}")
 
     monkeypatch.setattr(bench, "run", lerobot_train)
-    bench.train(tmp_path, data, "decowam_stage2_from_mean4")
+    cache = tmp_path / "latents.safetensors"
+    bench.train(tmp_path, data, "decowam_stage2_from_mean4", cache)
     outputs = [next(arg for arg in command if arg.startswith("--output_dir=")) for command in commands]
     assert outputs == [f"--output_dir={tmp_path / name}" for name in ("decowam_stage1", "decowam_stage2_from_mean4")]
     average = models.checkpoint(tmp_path, "decowam_stage1_mean4")
     assert load_file(average / "model.safetensors")["weight"].tolist() == [2500.0, 2500.0]  # steps 1000-4000
     assert f"--policy.backbone_path={average}" in commands[1]
-    bench.train(tmp_path, data, "decowam_stage1_control")  # resumes the Stage 1 that is now there
+    bench.train(tmp_path, data, "decowam_stage1_control", cache)  # resumes the Stage 1 that is now there
     assert "--resume=true" in commands[2] and len(commands) == 3
+    # Every run from the cache trains in the cached CPU layout; a resumed one keeps its saved options.
+    for command in commands[:2]:
+        assert f"--policy.latent_cache={cache}" in command and "--dataset.video_backend=torchcodec" in command
+    assert layouts == [{"OMP_NUM_THREADS": "1"}] * 3
 
 
 def finished_run(folder: Path, steps: int, policy: dict, log: str, seconds: int) -> Path:
@@ -248,7 +255,7 @@ def test_a_stage1_continued_from_another_folders_control_keeps_its_history(bench
     models.MODELS["decowam_stage1"] = models.continued_run(source, 15000)
     commands: list[list[str]] = []
 
-    def lerobot_train(command: list[str], log: Path) -> None:
+    def lerobot_train(command: list[str], log: Path, env: dict | None = None) -> None:
         commands.append(command)
         log.write_text("steps 10000-15000\n")
 
