@@ -57,7 +57,7 @@ def fit_tiny_vae(
 ) -> tuple[torch.nn.Module, list[float]]:
     """Train the seeded tiny `AutoencoderKLWan` to reconstruct `clips`; returns it and the loss curve."""
     vae = build_tiny_vae(torch.float32, "cpu").vae.train().requires_grad_(True)
-    optimizer = torch.optim.AdamW(vae.parameters(), lr=lr, fused=True)
+    optimizer = torch.optim.AdamW(vae.parameters(), lr=lr)
     generator = torch.Generator().manual_seed(seed)
     losses = []
     for _ in tqdm(range(steps), desc="fitting VAE"):
