@@ -23,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 from bench_training_speed import train
+from common import field_option
 
 FIELDS = {
     "preset": "tiny",
@@ -46,20 +47,13 @@ LAYOUTS = [
 ]
 
 
-def field(text: str) -> tuple[str, str]:
-    key, sep, value = text.partition("=")
-    if not sep:
-        raise argparse.ArgumentTypeError(f"--set takes FIELD=VALUE, got {text!r}.")
-    return key, value
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dataset-root", required=True, type=Path)
     parser.add_argument("--repo-id", required=True)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--rounds", type=int, default=2)
-    parser.add_argument("--set", dest="fields", action="append", type=field, default=[])
+    parser.add_argument("--set", dest="fields", action="append", type=field_option, default=[])
     args = parser.parse_args()
     fields = dict(args.fields) or FIELDS
     sets = [option for key, value in fields.items() for option in ("--set", f"{key}={value}")]

@@ -97,7 +97,6 @@ from closed_loop_models import (  # noqa: E402
     decowam_models,
     expert_options,
     is_trained,
-    recipe_field,
     recipe_label,
     run_logs,
     run_of,
@@ -105,7 +104,7 @@ from closed_loop_models import (  # noqa: E402
     trained,
 )
 from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label, start_gains, update_benchmarks_md  # noqa: E402
-from common import CACHED_LAYOUT_ARGS, CACHED_LAYOUT_ENV, REPO, run  # noqa: E402
+from common import CACHED_LAYOUT_ARGS, CACHED_LAYOUT_ENV, REPO, field_option, latent_cache, run  # noqa: E402
 
 
 def record(
@@ -148,33 +147,6 @@ def record(
          *(["--object-in-state"] if object_in_state else [])],
         work / "convert.log")  # fmt: skip
     return data
-
-
-# The VAE is frozen in every DECOWAM run, so the latents of each clip are the same in every epoch and
-# every run: `decowam-cache-latents` encodes them once per dataset and the DECOWAM runs train from them
-# (`--policy.latent_cache`), the same loss at several times the steps per second (BENCHMARKS.md). Its
-# build time counts once in the budget of each DECOWAM model trained from it.
-
-
-def latent_cache(work: Path, data: Path, fields: dict[str, str]) -> Path:
-    """The latent cache of `data` for DECOWAM runs with policy `fields`, built once per work folder
-    (`latent_cache.json`); a cache of the same latents already in `data` is reused, with the build
-    time it took then."""
-    from lerobot_decowam.backbone.latent_cache import build_seconds
-
-    saved = work / "latent_cache.json"
-    if saved.is_file() and Path(json.loads(saved.read_text())["path"]).is_file():
-        return Path(json.loads(saved.read_text())["path"])
-    log = work / "latent_cache.log"
-    started = time.perf_counter()
-    sets = [option for key, value in fields.items() for option in ("--set", f"{key}={value}")]
-    run([sys.executable, "-m", "lerobot_decowam.cli.cache_latents", "--dataset-root", str(data),
-         "--repo-id", REPO_ID, *sets], log)  # fmt: skip
-    path = Path(log.read_text().strip().rsplit("--policy.latent_cache=", 1)[-1])
-    seconds = build_seconds(path)  # that of the build, where the cache existed already
-    seconds = round(time.perf_counter() - started) if seconds is None else seconds
-    saved.write_text(json.dumps({"path": str(path), "seconds": seconds}))
-    return path
 
 
 def fitted_vae(work: Path, data: Path, steps: int, image_size: str) -> Path:
@@ -362,7 +334,7 @@ def main() -> None:
         help="train DECOWAM from the dataset's VAE latents, encoded once (see latent_cache)",
     )  # fmt: skip
     parser.add_argument(
-        "--set", dest="fields", action="append", default=[], type=recipe_field, metavar="FIELD=VALUE",
+        "--set", dest="fields", action="append", default=[], type=field_option, metavar="FIELD=VALUE",
         help=f"a DECOWAM policy field for every DECOWAM run and its latent cache, of the recipe's {RECIPE}",
     )  # fmt: skip
     parser.add_argument("--stage1-steps", type=int, default=STAGE1_STEPS, help="N: Stage 1's steps")
@@ -375,7 +347,7 @@ def main() -> None:
         help="train DECOWAM with the tiny VAE fitted to the training frames for STEPS steps (0: the seeded random one)",
     )  # fmt: skip
     parser.add_argument(
-        "--peer-steps", action="append", default=[], type=recipe_field, metavar="MODEL=STEPS",
+        "--peer-steps", action="append", default=[], type=field_option, metavar="MODEL=STEPS",
         help="ACT's or Diffusion Policy's training steps instead of its default (act=1000: a DECOWAM run's budget)",
     )  # fmt: skip
     parser.add_argument(
@@ -424,7 +396,7 @@ def main() -> None:
         MODELS["decowam_stage1"] = continued
     untrained = [run_of(name) for name in names if not is_trained(args.work, name)]
     decowam = any(MODELS[name]["family"] in DECOWAM_FAMILIES for name in untrained)
-    cache = latent_cache(args.work, data, fields) if args.latent_cache and decowam else None
+    cache = latent_cache(args.work, data, REPO_ID, fields)[0] if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}
     kinds = ["none", *args.perturbations]
     for kind in kinds:

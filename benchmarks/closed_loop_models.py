@@ -7,7 +7,6 @@ imported the dict sees them.
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 from pathlib import Path
@@ -260,13 +259,6 @@ def run_logs(run: Path) -> list[Path]:
 def is_trained(work: Path, name: str) -> bool:
     """Whether the training run of `name` finished: its checkpoint and its wall time are saved."""
     return checkpoint(work, name).is_dir() and (work / f"{trained(name)}.train_seconds").is_file()
-
-
-def recipe_field(text: str) -> tuple[str, str]:
-    name, sep, value = text.partition("=")
-    if not sep or not name or not value:
-        raise argparse.ArgumentTypeError(f"--set {text!r} must be FIELD=VALUE, e.g. 'image_size=[96,256]'")
-    return name, value
 
 
 def label_value(value: str) -> str:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import statistics
@@ -68,6 +69,41 @@ def replace_section(markdown: Path, begin: str, end: str, lines: list[str]) -> N
     else:
         text = text.rstrip() + "\n\n" + block + "\n"
     markdown.write_text(text)
+
+
+def field_option(text: str) -> tuple[str, str]:
+    """A `--set FIELD=VALUE` argument as `(field, value)`; the value stays text, as `--set` passes it on."""
+    name, sep, value = text.partition("=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"--set {text!r} must be FIELD=VALUE, e.g. 'image_size=[96,256]'")
+    return name, value
+
+
+# The VAE is frozen in every DECOWAM run, so the latents of each clip are the same in every epoch and
+# every run: `decowam-cache-latents` encodes them once per dataset and the DECOWAM runs train from them
+# (`--policy.latent_cache`), the same loss at several times the steps per second (BENCHMARKS.md). Its
+# build time counts once in the budget of each DECOWAM model trained from it.
+
+
+def latent_cache(work: Path, data: Path, repo_id: str, fields: dict[str, str]) -> tuple[Path, float]:
+    """The latent cache of dataset `data` for DECOWAM runs with policy `fields` and the seconds its
+    build took, built once per work folder (`latent_cache.json`); a cache of the same latents already
+    in `data` is reused, with the build time it took then."""
+    from lerobot_decowam.backbone.latent_cache import build_seconds
+
+    saved = work / "latent_cache.json"
+    if not (saved.is_file() and Path(json.loads(saved.read_text())["path"]).is_file()):
+        log = work / "latent_cache.log"
+        started = time.perf_counter()
+        sets = [option for key, value in fields.items() for option in ("--set", f"{key}={value}")]
+        run([sys.executable, "-m", "lerobot_decowam.cli.cache_latents", "--dataset-root", str(data),
+             "--repo-id", repo_id, *sets], log)  # fmt: skip
+        path = log.read_text().strip().rsplit("--policy.latent_cache=", 1)[-1]
+        seconds = build_seconds(path)  # that of the build, where the cache existed already
+        seconds = round(time.perf_counter() - started) if seconds is None else seconds
+        saved.write_text(json.dumps({"path": path, "seconds": seconds}))
+    cache = json.loads(saved.read_text())
+    return Path(cache["path"]), float(cache["seconds"])
 
 
 def run(command: list[str], log: Path, env: dict[str, str] | None = None) -> None:

@@ -24,7 +24,6 @@ import argparse
 import json
 import statistics
 import sys
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +34,7 @@ from common import (  # noqa: E402
     FIGURES_LINK,
     REPO,
     example_videos,
+    latent_cache,
     replace_section,
     run,
 )
@@ -89,32 +89,13 @@ def record(work: Path, sim: Sim, demos: int) -> Path:
     return data
 
 
-def latent_cache(work: Path, data: Path, sim: Sim) -> tuple[Path, float]:
-    """DECOWAM's latent cache of `data` (built once per work folder) and the seconds its build took."""
-    from lerobot_decowam.backbone.latent_cache import build_seconds
-
-    saved = work / "latent_cache.json"
-    if not saved.is_file():
-        log = work / "latent_cache.log"
-        started = time.perf_counter()
-        sets = [option for key, value in DECOWAM_FIELDS.items() for option in ("--set", f"{key}={value}")]
-        run([sys.executable, "-m", "lerobot_decowam.cli.cache_latents", "--dataset-root", str(data),
-             "--repo-id", sim.repo_id, *sets], log)  # fmt: skip
-        path = log.read_text().strip().rsplit("--policy.latent_cache=", 1)[-1]
-        seconds = build_seconds(path)  # that of the build, where a matching cache existed already
-        seconds = round(time.perf_counter() - started) if seconds is None else seconds
-        saved.write_text(json.dumps({"path": path, "seconds": seconds}))
-    cache = json.loads(saved.read_text())
-    return Path(cache["path"]), float(cache["seconds"])
-
-
 def train(work: Path, data: Path, sim: Sim, name: str, steps: int | None) -> float:
     """Train `name` (skipped when done); returns its training time in seconds from LeRobot's step timers,
     DECOWAM's with its latent cache's build time."""
     log, log_freq = work / f"{name}.log", LOG_FREQ if steps is None else 1
     extra, layout, cache_seconds = [], None, 0.0
     if name == "decowam":
-        cache, cache_seconds = latent_cache(work, data, sim)
+        cache, cache_seconds = latent_cache(work, data, sim.repo_id, DECOWAM_FIELDS)
         extra, layout = [f"--policy.latent_cache={cache}", *CACHED_LAYOUT_ARGS], CACHED_LAYOUT_ENV
     if not checkpoint(work, name).is_dir():
         args = [a for a in MODELS[name] if steps is None or not a.startswith("--steps=")]
