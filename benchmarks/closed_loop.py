@@ -98,9 +98,9 @@ from closed_loop_models import (  # noqa: E402
     expert_options,
     is_trained,
     recipe_label,
+    recording_shares,
     run_logs,
     run_of,
-    train_seed_ranges,
     trained,
 )
 from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label, start_gains, update_benchmarks_md  # noqa: E402
@@ -127,15 +127,18 @@ def record(
         return data
     raw = work / "raw"
     python = [sys.executable, "-m", "lerobot_decowam.sim.legged.record", "--raw-root", str(raw), "--variant", variant]
-    # Each range of seeds is one recording process; more than one run side by side, one a core.
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        recordings = [
-            pool.submit(run, [*python, "--episodes", str(count), "--seed", str(start), *options],
-                        work / ("record_train.log" if i == 0 else f"record_train_{i}.log"))
-            for i, (start, count) in enumerate(train_seed_ranges(demos))
-        ]  # fmt: skip
-        for recording in recordings:
-            recording.result()
+
+    # The seeds are shared out evenly, one recording process a core at a time.
+    def record_share(i: int, runs: list[tuple[int, int]]) -> None:
+        for j, (start, count) in enumerate(runs):
+            run([*python, "--episodes", str(count), "--seed", str(start), *options],
+                work / ("record_train.log" if i == j == 0 else f"record_train_{i}_{j}.log"))  # fmt: skip
+
+    workers = os.cpu_count() or 1
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        shares = [pool.submit(record_share, i, runs) for i, runs in enumerate(recording_shares(demos, workers))]
+        for share in shares:
+            share.result()
     # The held-out split is unperturbed, but shows the same expert: without pauses where the demonstrations are.
     expert = expert_options(options)
     run([*python, "--episodes", str(VAL_SEEDS[1]), "--seed", str(VAL_SEEDS[0]), "--task-folder", "sim_val", *expert],

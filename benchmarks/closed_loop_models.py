@@ -210,6 +210,22 @@ def train_seed_ranges(demos: int) -> list[tuple[int, int]]:
     return ranges
 
 
+def recording_shares(demos: int, workers: int) -> list[list[tuple[int, int]]]:
+    """The training seeds of `train_seed_ranges(demos)` in at most `workers` shares of equal size (within
+    one episode), each as the (first seed, count) runs it records one after the other."""
+    seeds = [seed for start, count in train_seed_ranges(demos) for seed in range(start, start + count)]
+    size, extra = divmod(len(seeds), max(1, workers))
+    bounds = [i * size + min(i, extra) for i in range(min(workers, len(seeds)) + 1)]
+    shares = []
+    for share in (seeds[first:end] for first, end in zip(bounds, bounds[1:], strict=False)):
+        runs = [(share[0], 1)]
+        for seed in share[1:]:
+            start, count = runs[-1]
+            runs[-1:] = [(start, count + 1)] if seed == start + count else [(start, count), (seed, 1)]
+        shares.append(runs)
+    return shares
+
+
 def trained(name: str) -> str:
     """The model whose training run `name` is: itself, or the one a sampling variant evaluates."""
     return MODELS[name].get("evaluates", name)

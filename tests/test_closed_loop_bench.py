@@ -50,6 +50,32 @@ def test_training_seeds_skip_the_held_out_split_and_keep_the_first_80(models):
         models.train_seed_ranges(0)
 
 
+def test_recording_shares_split_the_training_seeds_evenly_between_workers(models):
+    for demos, workers in ((160, 2), (161, 2), (80, 3), (10, 4), (3, 8)):
+        shares = models.recording_shares(demos, workers)
+        assert [seed for share in shares for seed in seeds(share)] == seeds(models.train_seed_ranges(demos))
+        sizes = [len(seeds(share)) for share in shares]
+        assert len(shares) <= workers and max(sizes) - min(sizes) <= 1
+    start, count = models.VAL_SEEDS
+    # 160 seeds from 100 on skip the held-out 200-203: the second share runs on both sides of them.
+    assert models.recording_shares(160, 2) == [[(100, 80)], [(180, 20), (start + count, 60)]]
+
+
+def test_recording_runs_every_training_seed_once_in_one_share_per_core(bench, models, monkeypatch, tmp_path):
+    """`record` splits the seeds evenly between `os.cpu_count()` recorders, then records the held-out split."""
+    commands: list[list[str]] = []
+    monkeypatch.setattr(bench, "run", lambda command, log, env=None: commands.append(command))
+    monkeypatch.setattr(bench.os, "cpu_count", lambda: 2)
+    assert bench.record(tmp_path, "short", 160, ["--no-pauses"]) == tmp_path / "data"
+    recorders = [c for c in commands if "lerobot_decowam.sim.legged.record" in c and "--task-folder" not in c]
+    recorded = [
+        (int(c[c.index("--seed") + 1]), int(c[c.index("--episodes") + 1])) for c in recorders
+    ]  # in the order the two shares started them
+    assert sorted(seeds(recorded)) == seeds(models.train_seed_ranges(160))
+    assert all("--no-pauses" in c for c in recorders)
+    assert "converters/armdog_to_lerobot.py" in commands[-1][1]
+
+
 def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
     steps = models.STAGE1_STEPS, models.STAGE2_STEPS
     assert models.recipe_label("pushed", "constant", {}, *steps) == "pushed"
