@@ -7,6 +7,7 @@
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
         [--stage1-from RUN] [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS] [--object-in-state]
+        [--eval-workers 1]
 
 1. records expert demonstrations of `--task` (`--demos` training seeds from 100 around the held-out
    replay seeds 200-203) and converts them with the ARMDOG converter;
@@ -17,7 +18,8 @@
    every sample's clip instead, as the runs before it did);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, then again on the same seeds under each of `--perturbations` (`PERTURBATIONS`: the base
-   pushed, the cube taken), as the privileged expert is, replays every saved checkpoint on the
+   pushed, the cube taken), as the privileged expert is (`--eval-workers` of them side by side,
+   one a core), replays every saved checkpoint on the
    held-out split, and checks with `decowam-start-commands` whether each final checkpoint's first
    base commands follow its cameras (the table's start gain);
 4. writes `stage_progress.*` (cumulative stage progress per model), `measures.*` (the paper's
@@ -247,9 +249,14 @@ def perturbed(perturbation: str) -> list[str]:
 
 EVAL_BATCH = 2
 ENV_OPTIONS: list[str] = []  # `--env` options of every policy's evaluation: the run's `--object-in-state`
+# Evaluations side by side (`--eval-workers`) take one intra-op thread each: two processes that each
+# spin two threads on two cores slow each other far more than twice.
+PARALLEL_EVAL_ENV = {"OMP_NUM_THREADS": "1"}
 
 
-def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, task: str, perturbation: str) -> None:
+def lerobot_eval(
+    work: Path, name: str, out: Path, episodes: int, seed: int, task: str, perturbation: str, env: dict | None = None
+) -> None:
     """`lerobot-eval` of `name` on `episodes` seeds from `seed`, `EVAL_BATCH` environments at a time, into `out`."""
     policy = MODELS[name].get("policy", {}).items()
     overrides = [f"--policy.{key}={'null' if value is None else value}" for key, value in policy]
@@ -257,20 +264,22 @@ def lerobot_eval(work: Path, name: str, out: Path, episodes: int, seed: int, tas
          "--env.type=armdog_sim", f"--env.task={task}", f"--eval.n_episodes={episodes}",
          f"--eval.batch_size={EVAL_BATCH}", f"--seed={seed}", "--policy.device=cpu", f"--output_dir={out}",
          f"--env.episode_records={out / 'episodes'}", *perturbed(perturbation), *ENV_OPTIONS, *overrides],
-        work / f"{out.name}.log")  # fmt: skip
+        work / f"{out.name}.log", env)  # fmt: skip
 
 
-def evaluate(work: Path, name: str, episodes: int, task: str, perturbation: str = "none") -> Path:
+def evaluate(
+    work: Path, name: str, episodes: int, task: str, perturbation: str = "none", env: dict | None = None
+) -> Path:
     out = eval_folder(work, name, perturbation)
     info = out / "eval_info.json"
     if not info.is_file():
-        lerobot_eval(work, name, out, episodes, EVAL_SEED, task, perturbation)
+        lerobot_eval(work, name, out, episodes, EVAL_SEED, task, perturbation, env)
     if perturbation == "none":
-        render_first_success(work, name, task)
+        render_first_success(work, name, task, env)
     return info
 
 
-def render_first_success(work: Path, name: str, task: str) -> None:
+def render_first_success(work: Path, name: str, task: str, env: dict | None = None) -> None:
     """When `name`'s first success lies past the episodes `lerobot-eval` rendered, run the batch that
     holds it again into `{name}_eval_rendered`, for its video (`example_videos`).
 
@@ -289,10 +298,10 @@ def render_first_success(work: Path, name: str, task: str) -> None:
     if first is None or first < rendered:
         return
     start = first - first % EVAL_BATCH
-    lerobot_eval(work, name, out, EVAL_BATCH, EVAL_SEED + start, task, "none")
+    lerobot_eval(work, name, out, EVAL_BATCH, EVAL_SEED + start, task, "none", env)
 
 
-def evaluate_expert(work: Path, episodes: int, task: str, perturbation: str = "none") -> Path:
+def evaluate_expert(work: Path, episodes: int, task: str, perturbation: str = "none", env: dict | None = None) -> Path:
     """The replanning expert on the same seeds (`expert_eval`): the ceiling row."""
     out = eval_folder(work, "expert", perturbation)
     info = out / "eval_info.json"
@@ -300,8 +309,18 @@ def evaluate_expert(work: Path, episodes: int, task: str, perturbation: str = "n
         command = [sys.executable, "-m", "lerobot_decowam.sim.legged.expert_eval", f"--output={out}",
                    f"--episodes={episodes}", f"--seed={EVAL_SEED}", f"--env.task={task}",
                    *perturbed(perturbation)]  # fmt: skip
-        run(command, work / f"{out.name}.log")
+        run(command, work / f"{out.name}.log", env)
     return info
+
+
+def evaluate_all(work: Path, names: list[str], episodes: int, task: str, kinds: list[str], workers: int = 1) -> None:
+    """Every evaluation of `names` and of the expert under each perturbation of `kinds`, `workers` at a time."""
+    env = PARALLEL_EVAL_ENV if workers > 1 else None
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        jobs = [pool.submit(evaluate, work, name, episodes, task, kind, env) for kind in kinds for name in names]
+        jobs += [pool.submit(evaluate_expert, work, episodes, task, kind, env) for kind in kinds]
+        for job in jobs:
+            job.result()
 
 
 def perturbation_list(text: str) -> list[str]:
@@ -325,6 +344,10 @@ def main() -> None:
     )
     parser.add_argument("--episodes", type=int, default=50, help="closed-loop episodes per model")
     parser.add_argument("--demos", type=int, default=DEMOS, help="training demonstrations to record")
+    parser.add_argument(
+        "--eval-workers", type=int, default=1, metavar="N",
+        help="evaluations run side by side, one intra-op thread each (at most one a core)",
+    )  # fmt: skip
     parser.add_argument(
         "--demonstrations", choices=tuple(DEMONSTRATIONS), default="clean", help="see RECOVERY, PUSHED and DOCK_ERROR"
     )
@@ -363,6 +386,8 @@ def main() -> None:
         help="every model sees the cube's position in the base frame in its state (a privileged diagnostic)",
     )  # fmt: skip
     args = parser.parse_args()
+    if args.eval_workers < 1:
+        parser.error(f"--eval-workers must be at least 1, got {args.eval_workers}.")
     for peer, steps in args.peer_steps:
         if peer not in ("act", "diffusion") or not steps.isdigit():
             parser.error(f"--peer-steps takes act=STEPS or diffusion=STEPS, got {peer}={steps}.")
@@ -401,11 +426,7 @@ def main() -> None:
     decowam = any(MODELS[name]["family"] in DECOWAM_FAMILIES for name in untrained)
     cache = latent_cache(args.work, data, REPO_ID, fields)[0] if args.latent_cache and decowam else None
     seconds = {name: train(args.work, data, name, cache) for name in names}
-    kinds = ["none", *args.perturbations]
-    for kind in kinds:
-        for name in names:
-            evaluate(args.work, name, args.episodes, args.task, kind)
-        evaluate_expert(args.work, args.episodes, args.task, kind)
+    evaluate_all(args.work, names, args.episodes, args.task, ["none", *args.perturbations], args.eval_workers)
     # The tables cover every model this work folder has finished, so one family can be rerun alone.
     done = [name for name in MODELS if (args.work / f"{name}_eval" / "eval_info.json").is_file()]
     saved = args.work / "learning_curves.json"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import threading
 from pathlib import Path
 
 import pytest
@@ -74,6 +75,30 @@ def test_recording_runs_every_training_seed_once_in_one_share_per_core(bench, mo
     assert sorted(seeds(recorded)) == seeds(models.train_seed_ranges(160))
     assert all("--no-pauses" in c for c in recorders)
     assert "converters/armdog_to_lerobot.py" in commands[-1][1]
+
+
+def test_evaluations_run_side_by_side_with_one_thread_each(bench, monkeypatch, tmp_path):
+    """`--eval-workers 2`: two evaluations at once (the barrier breaks if they run one after the other),
+    each with one intra-op thread; every model and the expert evaluated once under each perturbation."""
+    barrier, lock, calls = threading.Barrier(2, timeout=10), threading.Lock(), []
+
+    def fake_run(command: list[str], log: Path, env: dict | None = None) -> None:
+        out = Path(next(arg for arg in command if arg.startswith("--output")).split("=", 1)[1])
+        with lock:
+            calls.append((out.name, env))
+            first_two = len(calls) <= 2
+        if first_two:
+            barrier.wait()
+        out.mkdir(parents=True)
+        (out / "eval_info.json").write_text(json.dumps({"per_task": [{"metrics": {"successes": [False]}}]}))
+
+    monkeypatch.setattr(bench, "run", fake_run)
+    monkeypatch.setattr(bench, "checkpoint", lambda work, name: work / name)
+    bench.evaluate_all(tmp_path, ["act", "diffusion"], 4, "PickPlaceShort-v0", ["none", "base"], workers=2)
+    assert sorted(name for name, _ in calls) == sorted(
+        ["act_eval", "diffusion_eval", "act_eval_base", "diffusion_eval_base", "expert_eval", "expert_eval_base"]
+    )
+    assert all(env == {"OMP_NUM_THREADS": "1"} for _, env in calls)
 
 
 def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
