@@ -19,8 +19,8 @@
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, then again on the same seeds under each of `--perturbations` (`PERTURBATIONS`: the base
    pushed, the cube taken), as the privileged expert is (`--eval-workers` of them side by side,
-   one a core), replays every saved checkpoint on the
-   held-out split, and checks with `decowam-start-commands` whether each final checkpoint's first
+   one a core), replays the saved checkpoints (every k-th of a long run, at most 25, and the last) on
+   the held-out split, and checks with `decowam-start-commands` whether each final checkpoint's first
    base commands follow its cameras (the table's start gain);
 4. writes `stage_progress.*` (cumulative stage progress per model), `measures.*` (the paper's
    Table VII from the env's episode records: success, mean completion time, BD-SR, WBCM-SR,

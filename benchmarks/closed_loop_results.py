@@ -77,11 +77,25 @@ def step_seconds(work: Path, name: str) -> float:
 
 EXECUTED = 8  # the actions every model executes of a chunk before it replans (`n_action_steps`)
 REPLAY_SAMPLES = 32
+CURVE_POINTS = 25  # at most this many checkpoints of a run are replayed for its curve
+
+
+def curve_checkpoints(saved: list[Path], limit: int = CURVE_POINTS) -> list[Path]:
+    """Of the checkpoint folders `saved` (named by their step, oldest first), those of every k-th
+    saving interval, k the smallest that keeps at most `limit`, and always the last: a long run's
+    curve keeps its shape at a bounded replay cost, and runs of one saving interval share its steps."""
+    if len(saved) <= limit:
+        return saved
+    interval = min(int(b.name) - int(a.name) for a, b in zip(saved, saved[1:], strict=False))
+    every = interval * -(-int(saved[-1].name) // (interval * (limit - 1)))
+    return [folder for folder in saved[:-1] if int(folder.name) % every == 0] + saved[-1:]
+
+
 START_CHANNELS = ("base_vx", "base_vy", "base_wz")  # the table's start-gain column, in this order
 
 
 def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
-    """Held-out replay A-MSE of every saved checkpoint of `name`, against total training steps.
+    """Held-out replay A-MSE of the saved checkpoints of `name` (`curve_checkpoints`), against total training steps.
 
     `a_mse` scores the whole predicted chunk (48 actions for DECOWAM and ACT at the recipe, 8 for Diffusion
     Policy, which returns only those it executes), `a_mse_executed` the first `EXECUTED` actions,
@@ -102,7 +116,7 @@ def replay_curve(work: Path, data: Path, name: str) -> dict[str, list]:
         score,
     )
 
-    saved = sorted(p for p in (work / trained(name) / "checkpoints").glob("[0-9]*") if p.is_dir())
+    saved = curve_checkpoints(sorted(p for p in (work / trained(name) / "checkpoints").glob("[0-9]*") if p.is_dir()))
     config = PreTrainedConfig.from_pretrained(saved[-1] / "pretrained_model")
     dataset = load_replay_dataset(data, REPO_ID, config)
     episodes, _ = split_episodes(data, "val")

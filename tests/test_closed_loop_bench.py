@@ -101,6 +101,19 @@ def test_evaluations_run_side_by_side_with_one_thread_each(bench, monkeypatch, t
     assert all(env == {"OMP_NUM_THREADS": "1"} for _, env in calls)
 
 
+def test_a_long_runs_curve_replays_every_kth_checkpoint_and_the_last(results, tmp_path):
+    def steps(folders: list[Path]) -> list[int]:
+        return [int(folder.name) for folder in folders]
+
+    saved = [tmp_path / f"{step:06d}" for step in range(1000, 91001, 1000)]  # a 90,000-step run resumed by 1000
+    kept = steps(results.curve_checkpoints(saved, limit=25))
+    assert kept == [*range(4000, 88001, 4000), 91000]
+    assert len(kept) <= 25
+    assert steps(results.curve_checkpoints(saved[:25], limit=25)) == steps(saved[:25])  # short runs: every one
+    # Runs of one saving interval and similar length share their points.
+    assert steps(results.curve_checkpoints(saved[:90], limit=25))[:-1] == kept[:-1]
+
+
 def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
     steps = models.STAGE1_STEPS, models.STAGE2_STEPS
     assert models.recipe_label("pushed", "constant", {}, *steps) == "pushed"
