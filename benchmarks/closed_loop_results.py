@@ -83,7 +83,7 @@ CURVE_POINTS = 25  # at most this many checkpoints of a run are replayed for its
 def curve_checkpoints(saved: list[Path], limit: int = CURVE_POINTS) -> list[Path]:
     """Of the checkpoint folders `saved` (named by their step, oldest first), those of every k-th
     saving interval, k the smallest that keeps at most `limit`, and always the last: a long run's
-    curve keeps its shape at a bounded replay cost, and runs of one saving interval share its steps."""
+    curve keeps its shape at a bounded replay cost, and runs of one saving interval share their steps."""
     if len(saved) <= limit:
         return saved
     interval = min(int(b.name) - int(a.name) for a, b in zip(saved, saved[1:], strict=False))
