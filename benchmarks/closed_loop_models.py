@@ -7,6 +7,7 @@ imported the dict sees them.
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 from pathlib import Path
@@ -218,11 +219,9 @@ def recording_shares(demos: int, workers: int) -> list[list[tuple[int, int]]]:
     bounds = [i * size + min(i, extra) for i in range(min(workers, len(seeds)) + 1)]
     shares = []
     for share in (seeds[first:end] for first, end in zip(bounds, bounds[1:], strict=False)):
-        runs = [(share[0], 1)]
-        for seed in share[1:]:
-            start, count = runs[-1]
-            runs[-1:] = [(start, count + 1)] if seed == start + count else [(start, count), (seed, 1)]
-        shares.append(runs)
+        # Consecutive seeds keep the same difference to their position in the share: one run each.
+        runs = [[seed for _, seed in run] for _, run in itertools.groupby(enumerate(share), lambda p: p[1] - p[0])]
+        shares.append([(run[0], len(run)) for run in runs])
     return shares
 
 
