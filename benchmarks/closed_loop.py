@@ -60,8 +60,10 @@ dataset another work folder recorded, so a change of the recipe compares on the 
 demonstrations without recording them again, and `--stage1-from RUN` continues a finished run of
 another work folder (its `decowam_stage1_control`, say) to `--stage1-steps` as this folder's
 Stage 1, optimizer state included, its wall time and logs counted as a run of those steps would
-be. `--peer-steps act=1000` trains ACT (or Diffusion
-Policy) for other steps than its default, to match the wall-clock budget of a DECOWAM run.
+be, or takes it as it is where it trained those steps already; its fitted VAE (`--fit-vae`) is
+copied with it, fit time included, since a VAE fitted again would give other latents.
+`--peer-steps act=1000` trains ACT (or Diffusion Policy) for other steps than its default, to
+match the wall-clock budget of a DECOWAM run.
 `--object-in-state` records and converts the demonstrations with the cube's position in the base
 frame in state channels 10-12 and evaluates every model with it (`--env.object_in_state=true`):
 a privileged diagnostic of whether the models fail to see the cube or fail to act on it.
@@ -99,6 +101,7 @@ from closed_loop_models import (  # noqa: E402
     decowam_models,
     expert_options,
     is_trained,
+    reached_step,
     recipe_label,
     recording_shares,
     run_logs,
@@ -166,6 +169,49 @@ def fitted_vae(work: Path, data: Path, steps: int, image_size: str) -> Path:
     return out
 
 
+def taken_vae(work: Path, source: Path, fit_vae: int) -> None:
+    """`--stage1-from`: with `--fit-vae`, this folder's fitted VAE is the one `source` was trained
+    with, copied from `source`'s folder with its fit time (a VAE fitted again would give other
+    latents, which the continued run refuses at load); one sentence where they cannot agree."""
+    from lerobot_decowam.backbone.frozen_parts import vae_weights_sha256
+
+    config = source / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    vae = Path(json.loads(config.read_text())["policy"].get("vae_model_id", ""))
+    fitted = (vae / "fit_vae.json").is_file()
+    if fitted != bool(fit_vae):
+        raise SystemExit(
+            f"--stage1-from {source} was trained with "
+            + (
+                f"the fitted VAE {vae}; pass --fit-vae."
+                if fitted
+                else f"the VAE {vae}, not a fitted one; drop --fit-vae."
+            )
+        )
+    if not fitted:
+        return
+    ours = work / "tiny_vae"
+    if not ours.is_dir():
+        shutil.copytree(vae, ours)
+    elif vae_weights_sha256(str(ours)) != vae_weights_sha256(str(vae)):
+        raise SystemExit(f"{ours} is not the VAE --stage1-from {source} was trained with ({vae}); remove it.")
+
+
+def repoint_vae(run: Path, vae: Path) -> None:
+    """Point every checkpoint of `run`, copied from another work folder, that was trained with a
+    fitted VAE at `vae`, this folder's copy of it (`taken_vae`), whose fit this folder counts: the
+    continued run then loads it, and its checkpoints still average as those of one configuration."""
+    for model in sorted(run.glob("checkpoints/*/pretrained_model")):
+        if model.parent.is_symlink():  # `last`
+            continue
+        config, train_config = json.loads((model / "config.json").read_text()), model / "train_config.json"
+        if not (Path(config.get("vae_model_id", "")) / "fit_vae.json").is_file():
+            continue
+        (model / "config.json").write_text(json.dumps({**config, "vae_model_id": str(vae)}, indent=4))
+        saved = json.loads(train_config.read_text())
+        policy = {**saved["policy"], "vae_model_id": str(vae)}
+        train_config.write_text(json.dumps({**saved, "policy": policy}, indent=4))
+
+
 STARTS = ("averages", "resume_from", "backbone")  # the keys of a model spec that name another run
 
 
@@ -204,18 +250,18 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         source = work / spec["resume_from"] if "resume_from" in spec else spec["continues"]
         if not out.exists():
             shutil.copytree(source, out, symlinks=True)
+            if "continues" in spec:
+                repoint_vae(out, work / "tiny_vae")
+        started = time.perf_counter()  # the copy is no training
         config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
-        log, extra = work / f"{name}.log", []
-        if "continues" in spec:
-            before = float((source.parent / f"{source.name}.train_seconds").read_text())
-            vae = json.loads(config.read_text())["policy"].get("vae_model_id")
-            if vae == str(source.parent / "tiny_vae") and (work / "tiny_vae").is_dir():
-                extra.append(f"--policy.vae_model_id={work / 'tiny_vae'}")  # this folder's copy, whose fit counts
-        else:
-            before = starts["resume_from"]
+        log = work / f"{name}.log"
+        before = starts.get("resume_from") or float((source.parent / f"{source.name}.train_seconds").read_text())
         layout = CACHED_LAYOUT_ENV if spec["family"] in DECOWAM_FAMILIES and cache is not None else None
-        run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}", *extra,
-             f"--output_dir={out}"], log, layout)  # fmt: skip
+        if reached_step(out) < spec["steps"]:
+            run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}",
+                 f"--output_dir={out}"], log, layout)  # fmt: skip
+        else:  # `--stage1-from` a run of these very steps: taken as it is
+            log.write_text("")
         if "continues" in spec:  # its curves and step timers count from step 0, as a run of its own would
             log.write_text("".join(path.read_text() for path in run_logs(source)) + log.read_text())
         elapsed = before + time.perf_counter() - started
@@ -378,8 +424,9 @@ def main() -> None:
     )  # fmt: skip
     parser.add_argument(
         "--stage1-from", type=Path, default=None, metavar="RUN",
-        help="continue RUN, another work folder's finished DECOWAM run (its optimizer state, wall time and logs), "
-        "to --stage1-steps as this folder's Stage 1 instead of training it from scratch",
+        help="continue RUN, another work folder's finished DECOWAM run (its optimizer state, wall time, logs and "
+        "fitted VAE), to --stage1-steps as this folder's Stage 1 instead of training it from scratch (as it is, "
+        "at its own steps)",
     )  # fmt: skip
     parser.add_argument(
         "--object-in-state", action="store_true",
@@ -416,6 +463,8 @@ def main() -> None:
         args.work, TASKS[args.task], args.demos, DEMONSTRATIONS[args.demonstrations], args.data, args.object_in_state
     )
     fields = {**RECIPE, **dict(args.fields)}
+    if continued:
+        taken_vae(args.work, continued["continues"], args.fit_vae)
     if args.fit_vae:
         vae = fitted_vae(args.work, data, args.fit_vae, fields["image_size"])
         fields.update(vae_kind="pretrained", vae_model_id=str(vae))

@@ -248,7 +248,8 @@ def start_step(work: Path, name: str) -> int:
 
 def continued_run(source: Path, steps: int) -> dict:
     """The spec of a Stage 1 that continues `source`, another work folder's finished DECOWAM run (a
-    `decowam_stage1` or `decowam_stage1_control`), to `steps`; one sentence where it cannot."""
+    `decowam_stage1` or `decowam_stage1_control`), to `steps`, or takes it as it is when it trained
+    those steps already; one sentence where it cannot."""
     config = source / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
     timing = source.parent / f"{source.name}.train_seconds"
     if not config.is_file() or not timing.is_file():
@@ -257,11 +258,17 @@ def continued_run(source: Path, steps: int) -> dict:
             f"{config.relative_to(source)} in it and {timing.name} beside it."
         )
     done = int(json.loads(config.read_text())["steps"])
-    if done >= steps:
+    if done > steps:
         raise SystemExit(
-            f"--stage1-from {source} has trained {done} steps, so --stage1-steps must be more; got {steps}."
+            f"--stage1-from {source} has trained {done} steps, so --stage1-steps must be at least that; got {steps}."
         )
     return {"family": "decowam", "continues": source, "steps": steps}
+
+
+def reached_step(run: Path) -> int:
+    """The step of `run`'s last saved checkpoint: where an interrupted run stopped, unlike the
+    `steps` of its `train_config.json`, which are those it was started for."""
+    return int((run / "checkpoints" / "last").resolve().name)
 
 
 def run_logs(run: Path) -> list[Path]:

@@ -1,7 +1,7 @@
 """Deployment on the simulated robot: synchronous execution, naive chunk switching and RTC under latency.
 
     python benchmarks/realtime_chunking.py --checkpoint CKPT [--task PickPlaceNear-v0] [--seeds 10]
-        [--latencies measured,1.3] [--time-scale 0.25] [--seconds 20] [--work outputs/bench/rtc]
+        [--latencies measured,1.3] [--time-scale 0.25] [--seconds 20] [--work outputs/bench/rtc] [--workers 1]
 
 Every run is LeRobot's `lerobot-rollout` on `--robot.type=armdog_sim` in real time, one process per
 seed (seeds from 1000, which no demonstration uses), with the checkpoint's chunks taking exactly
@@ -25,12 +25,15 @@ of that change, which singles out chunk boundaries from fast smooth motion; mean
 and `commands.png` (commanded trajectories across boundaries) into `--work`, and the section of
 BENCHMARKS.md (`--section NAME`: the section between `<!-- realtime-chunking:NAME:begin/end -->`).
 Episodes already recorded in `--work` are not run again. `--latencies 0:sync,1.3` runs only
-synchronous execution without delay and every mode at 1.3 s.
+synchronous execution without delay and every mode at 1.3 s. `--workers 2` runs two seeds' rollouts
+side by side, one intra-op thread each: each stays in real time as long as its chunk's compute is
+shorter than the latency under test (`--policy.simulated_latency_s` only waits out the rest).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import os
@@ -39,6 +42,7 @@ import statistics
 import subprocess
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -48,6 +52,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import FIGURES, FIGURES_LINK, replace_section  # noqa: E402
 
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
+# Rollouts side by side (`--workers`) take one intra-op thread each, so that neither waits for a core.
+PARALLEL_ENV = {**ENV, "OMP_NUM_THREADS": "1"}
 FIRST_SEED = 1000
 POLICY_HZ = 15
 MODES = ("sync", "naive", "rtc")
@@ -145,10 +151,18 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:
-            result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=ENV, cwd=REPO)
+            env = PARALLEL_ENV if args.workers > 1 else ENV
+            result = subprocess.run(command, stdout=log, stderr=subprocess.STDOUT, env=env, cwd=REPO)
         if result.returncode != 0:
             sys.exit(f"lerobot-rollout failed; see {out / f'seed_{seed:06d}.log'}")
     return json.loads(record.read_text())
+
+
+def rollouts(checkpoint: Path, args: argparse.Namespace, mode: str, latency: float, out: Path) -> list[dict]:
+    """The records of `--seeds` episodes from `FIRST_SEED`, in seed order, `--workers` at a time."""
+    seeds = range(FIRST_SEED, FIRST_SEED + args.seeds)
+    with ThreadPoolExecutor(max_workers=args.workers) as pool:
+        return list(pool.map(functools.partial(rollout, checkpoint, args, mode, latency, out=out), seeds))
 
 
 def _largest(differences: np.ndarray, channels: slice) -> float:
@@ -244,7 +258,10 @@ def main() -> None:
     parser.add_argument("--work", type=Path, default=REPO / "outputs" / "bench" / "rtc")
     parser.add_argument("--no-benchmarks-md", action="store_true", help="leave BENCHMARKS.md as it is")
     parser.add_argument("--section", default="", help="name of the BENCHMARKS.md section to write (default: the first)")
+    parser.add_argument("--workers", type=int, default=1, help="rollouts side by side, one intra-op thread each")
     args = parser.parse_args()
+    if args.workers < 1:
+        parser.error(f"--workers must be at least 1, got {args.workers}.")
     args.work.mkdir(parents=True, exist_ok=True)
     plan = latency_modes(args.latencies)
     for _, modes in plan:  # a checkpoint that cannot run a planned mode stops here, before any rollout
@@ -259,10 +276,7 @@ def main() -> None:
         results.setdefault(label, {})
         for mode in modes:
             out = args.work / f"{mode}_{latency:.2f}"
-            episodes = [
-                episode_measures(rollout(args.checkpoint, args, mode, latency, FIRST_SEED + i, out))
-                for i in range(args.seeds)
-            ]
+            episodes = [episode_measures(record) for record in rollouts(args.checkpoint, args, mode, latency, out)]
             results[label][mode] = summarize(episodes)
             print(label, mode, json.dumps(results[label][mode]), flush=True)
     figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED)

@@ -292,31 +292,35 @@ def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, mod
 
 def finished_run(folder: Path, steps: int, policy: dict, log: str, seconds: int) -> Path:
     """A work folder's finished run as `lerobot-train` and the bench leave it: checkpoints, log, wall time."""
-    model = folder / "checkpoints" / f"{steps:06d}" / "pretrained_model"
-    model.mkdir(parents=True)
-    (model / "train_config.json").write_text(json.dumps({"steps": steps, "policy": policy}))
+    for step in range(steps - 2000, steps + 1, 1000):
+        model = folder / "checkpoints" / f"{step:06d}" / "pretrained_model"
+        model.mkdir(parents=True)
+        (model / "config.json").write_text(json.dumps(policy))
+        (model / "train_config.json").write_text(json.dumps({"steps": steps, "policy": policy}))
     (folder / "checkpoints" / "last").symlink_to(f"{steps:06d}")
     (folder.parent / f"{folder.name}.log").write_text(log)
     (folder.parent / f"{folder.name}.train_seconds").write_text(str(seconds))
     return folder
 
 
-def test_a_stage1_continued_from_another_folders_control_keeps_its_history(bench, models, monkeypatch, tmp_path):
-    """`--stage1-from`: the other folder's control (itself a resumed Stage 1) continued to N steps here,
-    with both runs' logs before its own, their wall time added, and this folder's copy of the VAE."""
+def fitted(folder: Path, weights: bytes) -> Path:
+    """A VAE folder as `decowam-fit-vae` writes it: its weights under `vae/` and `fit_vae.json`."""
+    (folder / "vae").mkdir(parents=True)
+    (folder / "vae" / "diffusion_pytorch_model.safetensors").write_bytes(weights)
+    (folder / "fit_vae.json").write_text(json.dumps({"seconds": 840}))
+    return folder
+
+
+@pytest.fixture
+def other_folder(bench, models, monkeypatch, tmp_path):
+    """Another work folder with a Stage 1 of 9000 steps and its control resumed to 10,000, both on
+    that folder's fitted VAE; and this folder, with a dataset and every `lerobot-train` recorded."""
     monkeypatch.setattr(models, "MODELS", models.decowam_models("constant", models.RECIPE, 9000, 1000))
     monkeypatch.setattr(bench, "MODELS", models.MODELS)
     before, work = tmp_path / "before", tmp_path / "work"
-    (before / "tiny_vae").mkdir(parents=True)
-    (work / "tiny_vae").mkdir(parents=True)
-    policy = {"vae_model_id": str(before / "tiny_vae")}
+    policy = {"vae_model_id": str(fitted(before / "tiny_vae", b"fitted weights"))}
     finished_run(before / "decowam_stage1", 9000, policy, "stage 1 steps 0-9000\n", 3000)
     source = finished_run(before / "decowam_stage1_control", 10000, policy, "steps 9000-10000\n", 3400)
-    with pytest.raises(SystemExit, match=r"has trained 10000 steps, so --stage1-steps must be more; got 10000\.$"):
-        models.continued_run(source, 10000)
-    with pytest.raises(SystemExit, match=r"is not a finished run of a work folder: expected checkpoints/last/"):
-        models.continued_run(before / "tiny_vae", 15000)
-    models.MODELS["decowam_stage1"] = models.continued_run(source, 15000)
     commands: list[list[str]] = []
 
     def lerobot_train(command: list[str], log: Path, env: dict | None = None) -> None:
@@ -327,11 +331,57 @@ def test_a_stage1_continued_from_another_folders_control_keeps_its_history(bench
     data = work / "data"
     (data / "meta" / "armdog").mkdir(parents=True)
     (data / "meta" / "armdog" / "splits.json").write_text(json.dumps({"splits": {"train": {"episode_indices": [0]}}}))
+    return source, work, data, commands
+
+
+def vae_of(model: Path) -> tuple[str, str]:
+    """The VAE a checkpoint's `config.json` and `train_config.json` name."""
+    train_config = json.loads((model / "train_config.json").read_text())
+    return json.loads((model / "config.json").read_text())["vae_model_id"], train_config["policy"]["vae_model_id"]
+
+
+def test_a_stage1_continued_from_another_folders_control_keeps_its_history(bench, models, other_folder):
+    """`--stage1-from`: the other folder's control (itself a resumed Stage 1) continued to N steps here,
+    with both runs' logs before its own, their wall time added, and this folder's copy of the VAE."""
+    source, work, data, commands = other_folder
+    with pytest.raises(SystemExit, match=r"has trained 10000 steps, so --stage1-steps must be at least that; got 9000"):
+        models.continued_run(source, 9000)
+    with pytest.raises(SystemExit, match=r"is not a finished run of a work folder: expected checkpoints/last/"):
+        models.continued_run(source.parent / "tiny_vae", 15000)
+    models.MODELS["decowam_stage1"] = models.continued_run(source, 15000)
+    bench.taken_vae(work, source, 2000)
     elapsed = bench.train(work, data, "decowam_stage1")
     (command,) = commands
     assert f"--config_path={work / 'decowam_stage1/checkpoints/last/pretrained_model/train_config.json'}" in command
     assert "--resume=true" in command and "--steps=15000" in command
-    assert f"--policy.vae_model_id={work / 'tiny_vae'}" in command  # whose fit this folder counts
     assert (work / "decowam_stage1.log").read_text() == "stage 1 steps 0-9000\nsteps 9000-10000\nsteps 10000-15000\n"
     assert 3400 <= elapsed < 3460 and float((work / "decowam_stage1.train_seconds").read_text()) == round(elapsed)
+    # Every copied checkpoint now loads this folder's copy of the VAE, whose fit this folder counts.
+    copied = sorted((work / "decowam_stage1" / "checkpoints").glob("0*/pretrained_model"))
+    assert len(copied) == 3 and {vae_of(model) for model in copied} == {(str(work / "tiny_vae"),) * 2}
+    assert (work / "tiny_vae" / "fit_vae.json").read_text() == (source.parent / "tiny_vae" / "fit_vae.json").read_text()
     assert (source / "checkpoints" / "last").resolve().name == "010000"  # the source is left as it was
+    assert vae_of(source / "checkpoints" / "last" / "pretrained_model") == (str(source.parent / "tiny_vae"),) * 2
+
+
+def test_a_stage1_taken_from_another_folder_at_its_own_steps_is_not_trained_again(bench, models, other_folder):
+    source, work, data, commands = other_folder
+    models.MODELS["decowam_stage1"] = models.continued_run(source, 10000)
+    bench.taken_vae(work, source, 2000)
+    elapsed = bench.train(work, data, "decowam_stage1")
+    assert commands == []
+    assert (work / "decowam_stage1.log").read_text() == "stage 1 steps 0-9000\nsteps 9000-10000\n"
+    assert 3400 <= elapsed < 3410  # the source's wall time, not that of the copy
+    assert (
+        vae_of(work / "decowam_stage1" / "checkpoints" / "last" / "pretrained_model") == (str(work / "tiny_vae"),) * 2
+    )
+    assert models.is_trained(work, "decowam_stage1")
+
+
+def test_a_stage1_from_another_folder_needs_its_vae_and_says_so_in_one_sentence(bench, other_folder):
+    source, work, _, _ = other_folder
+    with pytest.raises(SystemExit, match=r"was trained with the fitted VAE .*tiny_vae; pass --fit-vae\.$"):
+        bench.taken_vae(work, source, 0)
+    fitted(work / "tiny_vae", b"weights fitted again")  # the same fit run again gives other weights
+    with pytest.raises(SystemExit, match=r"tiny_vae is not the VAE --stage1-from .* was trained with .*; remove it\.$"):
+        bench.taken_vae(work, source, 2000)
