@@ -3,7 +3,7 @@
     python benchmarks/closed_loop.py [--task PickPlaceShort-v0] [--models decowam,act,diffusion]
         [--work outputs/bench/TASK] [--episodes 50] [--demos 80]
         [--demonstrations clean|recovery|pushed|dock_error|pushed_dock_error|pushed_docked|pushed_no_pauses|
-         pushed_coordinated|pushed_dock_error_no_pauses]
+         pushed_protocol_no_pauses|pushed_coordinated|pushed_dock_error_no_pauses]
         [--schedule constant|cosine] [--perturbations base,cube] [--no-latent-cache]
         [--stage1-steps 3000] [--stage2-steps 1000] [--set FIELD=VALUE ...] [--fit-vae STEPS] [--data DIR]
         [--stage1-from RUN] [--peer-steps act=STEPS] [--peer-steps diffusion=STEPS] [--object-in-state]
@@ -37,9 +37,10 @@ docking pose, and the expert drives back; `dock_error` has the expert dock off i
 in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both;
 `pushed_docked` pushes every base once, half on the way to the dock as `pushed` does and half
 just after docking, where the expert's arm makes up for the push; `pushed_no_pauses` is `pushed`
-without the expert's pauses (`record --no-pauses`), and `pushed_coordinated` that with the arm
-descending while the base docks (`record --reach-within 0.03`); `pushed_dock_error_no_pauses` is
-`pushed_no_pauses` with the imperfect docks of `dock_error` as well.
+without the expert's pauses (`record --no-pauses`), `pushed_protocol_no_pauses` the same with pushes
+of BDP-SR's size (10 cm and 0.15 rad instead of 5 cm and 0.04), and `pushed_coordinated`
+`pushed_no_pauses` with the arm descending while the base docks (`record --reach-within 0.03`);
+`pushed_dock_error_no_pauses` is `pushed_no_pauses` with the imperfect docks of `dock_error` as well.
 `--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
 evaluates and replays the DECOWAM checkpoints again with deterministic sampling
 (`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4, 16 or 24 actions
@@ -257,8 +258,12 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         log = work / f"{name}.log"
         before = starts.get("resume_from") or float((source.parent / f"{source.name}.train_seconds").read_text())
         layout = CACHED_LAYOUT_ENV if spec["family"] in DECOWAM_FAMILIES and cache is not None else None
+        # On this folder's dataset and cache, which are those the run was trained on unless `--data`
+        # names other demonstrations: the continuation then trains on those.
+        here = [f"--dataset.root={data}", f"--dataset.episodes={episodes}"]
+        here += [f"--policy.latent_cache={cache}"] if layout is not None else []
         if reached_step(out) < spec["steps"]:
-            run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}",
+            run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}", *here,
                  f"--output_dir={out}"], log, layout)  # fmt: skip
         else:  # `--stage1-from` a run of these very steps: taken as it is
             log.write_text("")

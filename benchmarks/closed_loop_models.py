@@ -58,6 +58,11 @@ DOCK_ERROR = ["--dock-error", "ahead=0.02,side=0.03,yaw=0.04,fraction=0.5"]
 # the arm descends at once, and the gripper lifts as soon as it has closed. A policy that sees one
 # frame cannot tell how long a pause has lasted; the models stalled where the expert pauses.
 PUSHED_NO_PAUSES = [*PUSHED, "--no-pauses"]
+# The same at the size of BDP-SR's push (`perturbation.PerturbationOptions`' defaults: 10 cm and 0.15
+# rad, twice and nearly four times PUSH, at the same time after the approach), so that the models
+# have seen the expert come back from the push they are measured under.
+PUSH_PROTOCOL = "kind=base,stage=approach,delay_s=0.5,distance=0.1,yaw=0.15,duration_s=0.4"
+PUSHED_PROTOCOL_NO_PAUSES = ["--perturbation", PUSH_PROTOCOL, "--perturbed-fraction", "0.5", "--no-pauses"]
 # The same with the arm descending while the base docks (`record --reach-within 0.03`). Without it the
 # expert hovers over the cube while its base creeps the last 3 cm (about 0.7 s), and the no-pause
 # models docked and then hovered: one frame does not show whether the base has docked.
@@ -75,6 +80,7 @@ DEMONSTRATIONS = {
     "pushed_dock_error": [*PUSHED, *DOCK_ERROR],
     "pushed_docked": PUSHED_TWICE,
     "pushed_no_pauses": PUSHED_NO_PAUSES,
+    "pushed_protocol_no_pauses": PUSHED_PROTOCOL_NO_PAUSES,
     "pushed_coordinated": PUSHED_COORDINATED,
     "pushed_dock_error_no_pauses": PUSHED_DOCK_ERROR_NO_PAUSES,
 }

@@ -354,6 +354,7 @@ def test_a_stage1_continued_from_another_folders_control_keeps_its_history(bench
     (command,) = commands
     assert f"--config_path={work / 'decowam_stage1/checkpoints/last/pretrained_model/train_config.json'}" in command
     assert "--resume=true" in command and "--steps=15000" in command
+    assert f"--dataset.root={data}" in command and "--dataset.episodes=[0]" in command  # this folder's demonstrations
     assert (work / "decowam_stage1.log").read_text() == "stage 1 steps 0-9000\nsteps 9000-10000\nsteps 10000-15000\n"
     assert 3400 <= elapsed < 3460 and float((work / "decowam_stage1.train_seconds").read_text()) == round(elapsed)
     # Every copied checkpoint now loads this folder's copy of the VAE, whose fit this folder counts.
@@ -385,3 +386,14 @@ def test_a_stage1_from_another_folder_needs_its_vae_and_says_so_in_one_sentence(
     fitted(work / "tiny_vae", b"weights fitted again")  # the same fit run again gives other weights
     with pytest.raises(SystemExit, match=r"tiny_vae is not the VAE --stage1-from .* was trained with .*; remove it\.$"):
         bench.taken_vae(work, source, 2000)
+
+
+def test_the_protocol_sized_pushes_of_the_demonstrations_are_those_bdp_sr_measures_under(models):
+    from lerobot_decowam.sim.legged.perturbation import PerturbationOptions
+    from lerobot_decowam.sim.legged.record import parse_options
+
+    options = models.DEMONSTRATIONS["pushed_protocol_no_pauses"]
+    pushed = parse_options(options[options.index("--perturbation") + 1], PerturbationOptions, "--perturbation")
+    assert pushed == PerturbationOptions(kind="base")  # `--env.perturbation.kind=base` with its default sizes
+    small = models.DEMONSTRATIONS["pushed_no_pauses"]
+    assert options == [*small[:1], options[1], *small[2:]]  # otherwise the demonstrations of pushed_no_pauses
