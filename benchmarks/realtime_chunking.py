@@ -18,7 +18,8 @@ latency below is in simulated seconds, which is what the robot experiences. Mode
 Both asynchronous modes start the next chunk when `action_horizon - n_action_steps` of the
 checkpoint's actions are left (40 of 48: replanning about every 8 actions, as `lerobot-eval` runs
 it), or earlier where the latency would otherwise empty the queue first (at most the whole
-chunk), and RTC blends over two thirds of the chunk (32 of 48). Writes
+chunk), and RTC blends over two thirds of the chunk (32 of 48), or with `--guide-beyond-delay N`
+over the actions the delay consumes and N more, so that the executed ones follow the new chunk. Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
@@ -90,9 +91,10 @@ def _is_number(text: str) -> bool:
         return False
 
 
-def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0) -> list[str]:
+def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, beyond_delay: int | None = None) -> list[str]:
     """`lerobot-rollout` flags of `mode` for the checkpoint's chunk (`action_horizon`,
-    `n_action_steps`) at `latency` simulated seconds per chunk."""
+    `n_action_steps`) at `latency` simulated seconds per chunk; RTC guides two thirds of the chunk,
+    or with `beyond_delay` the actions the delay consumes and that many more."""
     if mode == "sync":
         return ["--inference.type=sync"]
     path = checkpoint / "config.json"
@@ -107,11 +109,13 @@ def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0) -> list[str]:
         )
     # The next chunk arrives `latency` after it is asked for; asked for with fewer actions left, the
     # queue runs dry first and the robot waits, as in synchronous execution.
-    threshold = min(horizon, max(horizon - steps, math.ceil(latency * POLICY_HZ) + 1))
+    delay = math.ceil(latency * POLICY_HZ)
+    threshold = min(horizon, max(horizon - steps, delay + 1))
+    guided = round(2 * horizon / 3) if beyond_delay is None else min(horizon, delay + beyond_delay)
     flags = [
         "--inference.type=rtc",
         f"--inference.queue_threshold={threshold}",
-        f"--inference.rtc.execution_horizon={round(2 * horizon / 3)}",
+        f"--inference.rtc.execution_horizon={guided}",
     ]
     return [*flags, "--inference.rtc.max_guidance_weight=1e-9"] if mode == "naive" else flags
 
@@ -147,7 +151,7 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
             f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
             f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
             "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
-            *mode_flags(checkpoint, mode, latency),
+            *mode_flags(checkpoint, mode, latency, args.guide_beyond_delay),
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:
@@ -259,6 +263,10 @@ def main() -> None:
     parser.add_argument("--no-benchmarks-md", action="store_true", help="leave BENCHMARKS.md as it is")
     parser.add_argument("--section", default="", help="name of the BENCHMARKS.md section to write (default: the first)")
     parser.add_argument("--workers", type=int, default=1, help="rollouts side by side, one intra-op thread each")
+    parser.add_argument(
+        "--guide-beyond-delay", type=int, default=None, metavar="N",
+        help="RTC guides the actions the delay consumes and N more (default: two thirds of the chunk)",
+    )  # fmt: skip
     args = parser.parse_args()
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}.")

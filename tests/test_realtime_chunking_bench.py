@@ -41,6 +41,14 @@ def test_the_next_chunk_starts_as_lerobot_eval_replans_or_before_the_latency_emp
     assert bench.mode_flags(checkpoint, "naive", latency) == [*rtc, "--inference.rtc.max_guidance_weight=1e-9"]
 
 
+@pytest.mark.parametrize(("latency", "beyond", "guided"), [(0.65, 2, 12), (0.18, 2, 5), (1.3, 8, 24), (0.0, 4, 4)])
+def test_rtc_can_guide_only_the_delay_and_a_few_actions_beyond_it(bench, tmp_path, latency, beyond, guided):
+    checkpoint = saved(tmp_path, action_horizon=24, n_action_steps=8)
+    rtc = bench.mode_flags(checkpoint, "rtc", latency, beyond)
+    assert f"--inference.rtc.execution_horizon={guided}" in rtc  # ceil(latency x 15) + beyond, at most the chunk
+    assert rtc[:2] == bench.mode_flags(checkpoint, "rtc", latency)[:2]  # when the next chunk starts is unchanged
+
+
 def test_a_checkpoint_that_executes_its_whole_chunk_or_is_no_checkpoint_is_one_sentence_when_asynchronous(
     bench, tmp_path
 ):
