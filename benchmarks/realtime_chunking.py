@@ -207,7 +207,14 @@ def summarize(episodes: list[dict]) -> dict:
     }
 
 
-def plot(work: Path, latency_key: str, seed: int) -> Path:
+def mode_folder(work: Path, mode: str, latency_key: str, beyond_delay: int | None = None) -> Path:
+    """Where the episodes of `mode` at `latency_key` (`0.65`) go; an asynchronous mode guided over
+    `--guide-beyond-delay` actions has a folder of its own, so that neither reuses the other's."""
+    guided = "" if mode == "sync" or beyond_delay is None else f"_beyond{beyond_delay}"
+    return work / f"{mode}_{latency_key}{guided}"
+
+
+def plot(work: Path, latency_key: str, seed: int, beyond_delay: int | None = None) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -215,7 +222,7 @@ def plot(work: Path, latency_key: str, seed: int) -> Path:
 
     figure, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for mode in MODES:
-        path = work / f"{mode}_{latency_key}" / f"seed_{seed:06d}.json"
+        path = mode_folder(work, mode, latency_key, beyond_delay) / f"seed_{seed:06d}.json"
         if not path.is_file():
             continue  # a mode not run at this latency
         record = json.loads(path.read_text())
@@ -283,11 +290,11 @@ def main() -> None:
         label = f"{latency:.2f}" + (" (measured)" if key == "measured" else "")
         results.setdefault(label, {})
         for mode in modes:
-            out = args.work / f"{mode}_{latency:.2f}"
+            out = mode_folder(args.work, mode, f"{latency:.2f}", args.guide_beyond_delay)
             episodes = [episode_measures(record) for record in rollouts(args.checkpoint, args, mode, latency, out)]
             results[label][mode] = summarize(episodes)
             print(label, mode, json.dumps(results[label][mode]), flush=True)
-    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED)
+    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.guide_beyond_delay)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
     lines = table(results)

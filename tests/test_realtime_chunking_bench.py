@@ -49,6 +49,13 @@ def test_rtc_can_guide_only_the_delay_and_a_few_actions_beyond_it(bench, tmp_pat
     assert rtc[:2] == bench.mode_flags(checkpoint, "rtc", latency)[:2]  # when the next chunk starts is unchanged
 
 
+def test_rtc_guided_beyond_the_delay_keeps_its_episodes_apart_from_the_default_guidance(bench, tmp_path):
+    assert bench.mode_folder(tmp_path, "rtc", "0.65") == tmp_path / "rtc_0.65"
+    assert bench.mode_folder(tmp_path, "rtc", "0.65", 2) == tmp_path / "rtc_0.65_beyond2"
+    assert bench.mode_folder(tmp_path, "naive", "0.18", 0) == tmp_path / "naive_0.18_beyond0"
+    assert bench.mode_folder(tmp_path, "sync", "0.65", 2) == tmp_path / "sync_0.65"  # unguided either way
+
+
 def test_a_checkpoint_that_executes_its_whole_chunk_or_is_no_checkpoint_is_one_sentence_when_asynchronous(
     bench, tmp_path
 ):
