@@ -178,18 +178,12 @@ def taken_vae(work: Path, source: Path, fit_vae: int) -> None:
 
     config = source / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
     vae = Path(json.loads(config.read_text())["policy"].get("vae_model_id", ""))
-    fitted = (vae / "fit_vae.json").is_file()
-    if fitted != bool(fit_vae):
-        raise SystemExit(
-            f"--stage1-from {source} was trained with "
-            + (
-                f"the fitted VAE {vae}; pass --fit-vae."
-                if fitted
-                else f"the VAE {vae}, not a fitted one; drop --fit-vae."
-            )
-        )
-    if not fitted:
+    if not (vae / "fit_vae.json").is_file():
+        if fit_vae:
+            raise SystemExit(f"--stage1-from {source} was trained with {vae}, not a fitted VAE; drop --fit-vae.")
         return
+    if not fit_vae:
+        raise SystemExit(f"--stage1-from {source} was trained with the fitted VAE {vae}; pass --fit-vae.")
     ours = work / "tiny_vae"
     if not ours.is_dir():
         shutil.copytree(vae, ours)
@@ -239,9 +233,9 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         return elapsed
     splits = json.loads((data / "meta" / "armdog" / "splits.json").read_text())["splits"]
     episodes = json.dumps(splits["train"]["episode_indices"]).replace(" ", "")
-    common = [f"--dataset.repo_id={REPO_ID}", f"--dataset.root={data}", "--dataset.video_backend=pyav",
-              f"--dataset.episodes={episodes}", "--policy.device=cpu", "--policy.push_to_hub=false",
-              "--num_workers=1", "--wandb.enable=false", f"--log_freq={LOG_FREQ}",
+    dataset = [f"--dataset.root={data}", f"--dataset.episodes={episodes}"]  # a resumed run's too
+    common = [f"--dataset.repo_id={REPO_ID}", *dataset, "--dataset.video_backend=pyav", "--policy.device=cpu",
+              "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", f"--log_freq={LOG_FREQ}",
               f"--save_freq={SAVE_FREQ}"]  # fmt: skip
     train_cli = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
     started = time.perf_counter()
@@ -256,12 +250,11 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         started = time.perf_counter()  # the copy is no training
         config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
         log = work / f"{name}.log"
-        before = starts.get("resume_from") or float((source.parent / f"{source.name}.train_seconds").read_text())
+        before = float((source.parent / f"{source.name}.train_seconds").read_text())
         layout = CACHED_LAYOUT_ENV if spec["family"] in DECOWAM_FAMILIES and cache is not None else None
         # On this folder's dataset and cache, which are those the run was trained on unless `--data`
         # names other demonstrations: the continuation then trains on those.
-        here = [f"--dataset.root={data}", f"--dataset.episodes={episodes}"]
-        here += [f"--policy.latent_cache={cache}"] if layout is not None else []
+        here = [*dataset, *([f"--policy.latent_cache={cache}"] if layout is not None else [])]
         if reached_step(out) < spec["steps"]:
             run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}", *here,
                  f"--output_dir={out}"], log, layout)  # fmt: skip

@@ -263,7 +263,7 @@ def continued_run(source: Path, steps: int) -> dict:
             f"--stage1-from {source} is not a finished run of a work folder: expected "
             f"{config.relative_to(source)} in it and {timing.name} beside it."
         )
-    done = int(json.loads(config.read_text())["steps"])
+    done = reached_step(source)
     if done > steps:
         raise SystemExit(
             f"--stage1-from {source} has trained {done} steps, so --stage1-steps must be at least that; got {steps}."
