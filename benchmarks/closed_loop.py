@@ -110,7 +110,15 @@ from closed_loop_models import (  # noqa: E402
     trained,
 )
 from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label, start_gains, update_benchmarks_md  # noqa: E402
-from common import CACHED_LAYOUT_ARGS, CACHED_LAYOUT_ENV, REPO, field_option, latent_cache, run  # noqa: E402
+from common import (  # noqa: E402
+    CACHED_LAYOUT_ARGS,
+    CACHED_LAYOUT_ENV,
+    PARALLEL_EVAL_ENV,
+    REPO,
+    field_option,
+    latent_cache,
+    run,
+)
 
 
 def record(
@@ -293,9 +301,6 @@ def perturbed(perturbation: str) -> list[str]:
 
 EVAL_BATCH = 2
 ENV_OPTIONS: list[str] = []  # `--env` options of every policy's evaluation: the run's `--object-in-state`
-# Evaluations side by side (`--eval-workers`) take one intra-op thread each: two processes that each
-# spin two threads on two cores slow each other far more than twice.
-PARALLEL_EVAL_ENV = {"OMP_NUM_THREADS": "1"}
 
 
 def lerobot_eval(

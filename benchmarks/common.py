@@ -21,6 +21,9 @@ ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
 # with torchcodec; the frames it decodes go unused, since the cache holds their latents.
 CACHED_LAYOUT_ENV = {"OMP_NUM_THREADS": "1"}
 CACHED_LAYOUT_ARGS = ["--dataset.video_backend=torchcodec"]
+# Evaluations side by side (`--eval-workers`) take one intra-op thread each: two processes that each
+# spin two threads on two cores slow each other far more than twice.
+PARALLEL_EVAL_ENV = {"OMP_NUM_THREADS": "1"}
 FIGURES = REPO / "benchmarks" / "figures"  # plots and videos that BENCHMARKS.md links
 FIGURES_LINK = FIGURES.relative_to(REPO).as_posix()  # ... as BENCHMARKS.md, at the root, links them
 

@@ -1,15 +1,16 @@
 """DECOWAM, ACT and Diffusion Policy on LeRobot's PushT and ALOHA transfer_cube, from the same expert demonstrations.
 
     python benchmarks/lerobot_sims.py --sim pusht|aloha [--models decowam,act,diffusion] [--demos 50]
-        [--episodes 50] [--work outputs/bench/SIM] [--smoke]
+        [--episodes 50] [--eval-workers 1] [--work outputs/bench/SIM] [--smoke]
 
 1. records `--demos` successful expert demonstrations from seed 0 on (`sim.pusht_expert`, the
    push planner; `sim.aloha_expert`, the scripted bimanual expert);
 2. trains every model with `lerobot-train` on them (DECOWAM from the dataset's latent cache, whose
    build time counts in its budget), with no dimension flags (widths and channel
-   roles come from the dataset) and, like the legged benchmark, replanning every 8 actions;
+   roles come from the dataset) and, like the legged benchmark, replanning every 8 actions, each for
+   the steps that fill about the same training time on that simulator (`Sim.steps`);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
-   uses;
+   uses, `--eval-workers` models side by side once every model is trained;
 4. writes `results.json` into `--work` and the simulator's section of BENCHMARKS.md: success,
    mean maximum reward, training time and one success and one failure video per model.
 
@@ -24,7 +25,8 @@ import argparse
 import json
 import statistics
 import sys
-from dataclasses import dataclass
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -32,6 +34,7 @@ from common import (  # noqa: E402
     CACHED_LAYOUT_ARGS,
     CACHED_LAYOUT_ENV,
     FIGURES_LINK,
+    PARALLEL_EVAL_ENV,
     REPO,
     example_videos,
     latent_cache,
@@ -49,6 +52,9 @@ class Sim:
     repo_id: str
     eval_args: list[str]  # `lerobot-eval` env options
     smoke_steps: int  # episode length of a smoke evaluation
+    # Training steps per model where they differ from `MODELS`: a step's cost depends on the images
+    # (DECOWAM's does not, it trains from latents), so equal training time takes other step counts.
+    steps: dict[str, int] = field(default_factory=dict)
 
 
 SIMS = {
@@ -89,17 +95,23 @@ def record(work: Path, sim: Sim, demos: int) -> Path:
     return data
 
 
-def train(work: Path, data: Path, sim: Sim, name: str, steps: int | None) -> float:
-    """Train `name` (skipped when done); returns its training time in seconds from LeRobot's step timers,
-    DECOWAM's with its latent cache's build time."""
-    log, log_freq = work / f"{name}.log", LOG_FREQ if steps is None else 1
+def model_args(sim: Sim, name: str, smoke_steps: int | None = None) -> list[str]:
+    """`name`'s `lerobot-train` options on `sim`: `MODELS[name]` with its steps on `sim` (or `smoke_steps`)."""
+    steps = smoke_steps or sim.steps.get(name)
+    args = [a for a in MODELS[name] if steps is None or not a.startswith("--steps=")]
+    return args + ([] if steps is None else [f"--steps={steps}"])
+
+
+def train(work: Path, data: Path, sim: Sim, name: str, smoke_steps: int | None) -> float:
+    """Train `name` (skipped when done) for `smoke_steps` or else its steps on `sim`; returns its training
+    time in seconds from LeRobot's step timers, DECOWAM's with its latent cache's build time."""
+    log, log_freq = work / f"{name}.log", LOG_FREQ if smoke_steps is None else 1
     extra, layout, cache_seconds = [], None, 0.0
     if name == "decowam":
         cache, cache_seconds = latent_cache(work, data, sim.repo_id, DECOWAM_FIELDS)
         extra, layout = [f"--policy.latent_cache={cache}", *CACHED_LAYOUT_ARGS], CACHED_LAYOUT_ENV
     if not checkpoint(work, name).is_dir():
-        args = [a for a in MODELS[name] if steps is None or not a.startswith("--steps=")]
-        args += [] if steps is None else [f"--steps={steps}"]
+        args = model_args(sim, name, smoke_steps)
         run([sys.executable, "-m", "lerobot.scripts.lerobot_train", f"--dataset.repo_id={sim.repo_id}",
              f"--dataset.root={data}", "--dataset.video_backend=pyav", "--policy.device=cpu",
              "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", "--save_freq=1000",
@@ -120,7 +132,7 @@ def step_seconds(log: Path, log_freq: int) -> float:
     return log_freq * len(seconds) * statistics.median(seconds) if seconds else float("nan")
 
 
-def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool) -> dict:
+def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool, env: dict | None = None) -> dict:
     out = work / f"{name}_eval"
     info = out / "eval_info.json"
     if not info.is_file():
@@ -131,7 +143,7 @@ def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool) -> dic
              # package was never imported, so `gym_pusht/...` is not registered there.
              "--eval.use_async_envs=false",
              f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
-            work / f"{name}_eval.log")  # fmt: skip
+            work / f"{name}_eval.log", env)  # fmt: skip
     return json.loads(info.read_text())["overall"]
 
 
@@ -152,12 +164,15 @@ def main() -> None:
     parser.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {', '.join(MODELS)}")
     parser.add_argument("--demos", type=int, default=50, help="expert demonstrations to record")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
+    parser.add_argument("--eval-workers", type=int, default=1, metavar="N", help="models evaluated side by side")
     parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<sim>")
     parser.add_argument("--smoke", action="store_true", help="a minutes-long check of the whole pipeline")
     args = parser.parse_args()
     names = args.models.split(",")
     if unknown := sorted(set(names) - set(MODELS)):
         parser.error(f"unknown models {unknown}; expected some of {list(MODELS)}")
+    if args.eval_workers < 1:
+        parser.error(f"--eval-workers must be at least 1, got {args.eval_workers}.")
     sim = SIMS[args.sim]
     args.work = args.work or REPO / "outputs" / "bench" / (f"{args.sim}_smoke" if args.smoke else args.sim)
     args.work.mkdir(parents=True, exist_ok=True)
@@ -165,14 +180,17 @@ def main() -> None:
     data = record(args.work, sim, demos)
     saved = args.work / "results.json"
     results: dict[str, dict] = json.loads(saved.read_text()) if saved.is_file() else {}
-    for name in names:
-        train_s = train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None)
-        overall = evaluate(args.work, sim, name, episodes, args.smoke)
-        steps = json.loads((checkpoint(args.work, name) / "train_config.json").read_text())["steps"]
-        results[name] = {"steps": steps, "train_s": train_s,
-                         "pc_success": overall["pc_success"], "avg_max_reward": overall["avg_max_reward"],
-                         "n_episodes": overall["n_episodes"]}  # fmt: skip
-        saved.write_text(json.dumps(results, indent=1))
+    train_s = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None) for name in names}
+    env = PARALLEL_EVAL_ENV if args.eval_workers > 1 else None
+    with ThreadPoolExecutor(max_workers=args.eval_workers) as pool:
+        jobs = {name: pool.submit(evaluate, args.work, sim, name, episodes, args.smoke, env) for name in names}
+        for name, job in jobs.items():
+            overall = job.result()
+            steps = json.loads((checkpoint(args.work, name) / "train_config.json").read_text())["steps"]
+            results[name] = {"steps": steps, "train_s": train_s[name],
+                             "pc_success": overall["pc_success"], "avg_max_reward": overall["avg_max_reward"],
+                             "n_episodes": overall["n_episodes"]}  # fmt: skip
+            saved.write_text(json.dumps(results, indent=1))
     if args.smoke:
         print("\n".join(results_table(args.sim, results, {})))
         return
