@@ -65,10 +65,13 @@ bench: install
 		--perturbations '$(PERTURBATIONS)' $(BENCH_ARGS)
 
 # DECOWAM, ACT and Diffusion Policy on LeRobot's simulators from the same expert demonstrations:
-# `make bench-sims SIM=pusht` or `SIM=aloha` (ALOHA transfer_cube); `SMOKE=1` checks the pipeline in minutes.
+# `make bench-sims SIM=pusht` (against Diffusion Policy) or `SIM=aloha` (ALOHA transfer_cube, against ACT);
+# `SIM_MODELS=decowam,act,diffusion` for others; `SMOKE=1` checks the pipeline in minutes.
 SIM ?= pusht
+SIM_MODELS ?=
 bench-sims: install
-	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/lerobot_sims.py --sim $(SIM) --models $(MODEL) $(if $(SMOKE),--smoke)
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/lerobot_sims.py --sim $(SIM) --eval-workers 2 \
+		$(if $(SIM_MODELS),--models $(SIM_MODELS)) $(if $(SMOKE),--smoke)
 
 benchmarks: install
 	$(PY) benchmarks/bench_inference.py

@@ -52,6 +52,7 @@ class Sim:
     repo_id: str
     eval_args: list[str]  # `lerobot-eval` env options
     smoke_steps: int  # episode length of a smoke evaluation
+    models: tuple[str, ...]  # the default `--models`: DECOWAM and the peer its goal on this simulator names
     # Training steps per model where they differ from `MODELS`: a step's cost depends on the images
     # (DECOWAM's does not, it trains from latents), so equal training time takes other step counts.
     steps: dict[str, int] = field(default_factory=dict)
@@ -61,9 +62,10 @@ SIMS = {
     # The demonstrations' images are 96x96 (gym_pusht's default); LeRobot's pusht env renders 384x384
     # unless told, and the policies must see what they were trained on.
     "pusht": Sim(["lerobot_decowam.sim.pusht_expert"], "local/pusht_expert",
-                 ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20),
+                 ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20,
+                 ("decowam", "diffusion")),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
-                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10),
+                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("decowam", "act")),
 }  # fmt: skip
 # DECOWAM's policy fields; its latent cache is built with the same ones.
 DECOWAM_FIELDS = {"preset": "tiny", "n_action_steps": "8", "optimizer_lr": "3e-4", "action_horizon": "24"}
@@ -161,19 +163,20 @@ def results_table(sim_name: str, results: dict[str, dict], videos: dict[str, dic
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sim", choices=tuple(SIMS), required=True)
-    parser.add_argument("--models", default=",".join(MODELS), help=f"comma-separated, of {', '.join(MODELS)}")
+    models_help = f"comma-separated, of {', '.join(MODELS)}; default: DECOWAM and the simulator's peer"
+    parser.add_argument("--models", default=None, help=models_help)
     parser.add_argument("--demos", type=int, default=50, help="expert demonstrations to record")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
     parser.add_argument("--eval-workers", type=int, default=1, metavar="N", help="models evaluated side by side")
     parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<sim>")
     parser.add_argument("--smoke", action="store_true", help="a minutes-long check of the whole pipeline")
     args = parser.parse_args()
-    names = args.models.split(",")
+    sim = SIMS[args.sim]
+    names = args.models.split(",") if args.models else list(sim.models)
     if unknown := sorted(set(names) - set(MODELS)):
         parser.error(f"unknown models {unknown}; expected some of {list(MODELS)}")
     if args.eval_workers < 1:
         parser.error(f"--eval-workers must be at least 1, got {args.eval_workers}.")
-    sim = SIMS[args.sim]
     args.work = args.work or REPO / "outputs" / "bench" / (f"{args.sim}_smoke" if args.smoke else args.sim)
     args.work.mkdir(parents=True, exist_ok=True)
     demos, episodes = (SMOKE["demos"], SMOKE["episodes"]) if args.smoke else (args.demos, args.episodes)

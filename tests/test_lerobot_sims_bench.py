@@ -35,7 +35,7 @@ def test_pusht_smoke_trains_and_evaluates_decowam_from_its_cache_beside_diffusio
 
 def test_a_model_trains_for_its_steps_on_the_simulator_and_smoke_steps_override_them():
     bench = load_script(SCRIPT, "lerobot_sims_bench")
-    sim = bench.Sim(["expert"], "local/x", [], 10, steps={"act": 123})
+    sim = bench.Sim(["expert"], "local/x", [], 10, ("decowam", "act"), steps={"act": 123})
     steps = [a for a in bench.model_args(sim, "act") if a.startswith("--steps=")]
     assert steps == ["--steps=123"]
     assert [a for a in bench.model_args(sim, "act", 2) if a.startswith("--steps=")] == ["--steps=2"]
