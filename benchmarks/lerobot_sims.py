@@ -65,7 +65,10 @@ SIMS = {
                  ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20,
                  ("decowam", "diffusion")),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
-                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("decowam", "act")),
+                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("decowam", "act"),
+                 # On the 2-core CPU of BENCHMARKS.md one ACT step at 480x640 takes 4.8 s and DECOWAM runs
+                 # 13 steps/s from its cache (built in 9 min): about 28 min each.
+                 steps={"decowam": 16000, "act": 350}),
 }  # fmt: skip
 # DECOWAM's policy fields; its latent cache is built with the same ones.
 DECOWAM_FIELDS = {"preset": "tiny", "n_action_steps": "8", "optimizer_lr": "3e-4", "action_horizon": "24"}
