@@ -132,6 +132,43 @@ def publish(source: Path, name: str) -> Path:
     return target
 
 
+def merged_eval_info(parts: list[dict]) -> dict:
+    """The `eval_info.json` of one `lerobot-eval` run over all episodes of `parts`: runs on consecutive
+    seeds, in seed order, each with the batch size of the whole. Episode lists are concatenated and
+    every average taken over the episodes; the videos are the first part's, since `lerobot-eval`
+    renders a run's first episodes and readers pair the i-th video with the i-th episode."""
+    episode_lists = ("sum_rewards", "max_rewards", "successes")
+    tasks: dict[tuple, dict] = {}
+    for index, part in enumerate(parts):
+        for task in part["per_task"]:
+            key = (task["task_group"], task["task_id"])
+            if key not in tasks:
+                tasks[key] = {"task_group": key[0], "task_id": key[1],
+                              "metrics": {**{name: [] for name in episode_lists}, "video_paths": [],
+                                          "predicted_video_paths": []}}  # fmt: skip
+            metrics = tasks[key]["metrics"]
+            for name in episode_lists:
+                metrics[name] += task["metrics"][name]
+            if index == 0:
+                metrics["video_paths"] = list(task["metrics"].get("video_paths", []))
+
+    def summary(metrics: list[dict]) -> dict:
+        episodes = {name: [value for m in metrics for value in m[name]] for name in episode_lists}
+        n = len(episodes["successes"])
+        return {"avg_sum_reward": sum(episodes["sum_rewards"]) / n, "avg_max_reward": sum(episodes["max_rewards"]) / n,
+                "pc_success": 100 * sum(map(float, episodes["successes"])) / n, "n_episodes": n,
+                "video_paths": [path for m in metrics for path in m["video_paths"]]}  # fmt: skip
+
+    groups: dict[str, list[dict]] = {}
+    for task in tasks.values():
+        groups.setdefault(task["task_group"], []).append(task["metrics"])
+    overall = summary([task["metrics"] for task in tasks.values()])
+    eval_s = sum(part["overall"].get("eval_s", 0.0) for part in parts)
+    overall |= {"eval_s": eval_s, "eval_ep_s": eval_s / overall["n_episodes"]}
+    return {"per_task": list(tasks.values()), "per_group": {name: summary(m) for name, m in groups.items()},
+            "overall": overall}  # fmt: skip
+
+
 def example_videos(work: Path, name: str, prefix: str) -> dict[str, Path]:
     """The first rendered success and failure of `name`'s evaluation, copied into `FIGURES`; then,
     for a kind still missing, those of `{name}_eval_rendered` (an episode rendered again)."""

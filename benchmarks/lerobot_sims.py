@@ -1,7 +1,7 @@
 """DECOWAM, ACT and Diffusion Policy on LeRobot's PushT and ALOHA transfer_cube, from the same expert demonstrations.
 
     python benchmarks/lerobot_sims.py --sim pusht|aloha [--models decowam,act,diffusion] [--demos 50]
-        [--episodes 50] [--eval-workers 1] [--work outputs/bench/SIM] [--smoke]
+        [--episodes 50] [--eval-workers 1] [--eval-chunk N] [--work outputs/bench/SIM] [--smoke]
 
 1. records `--demos` successful expert demonstrations from seed 0 on (`sim.pusht_expert`, the
    push planner; `sim.aloha_expert`, the scripted bimanual expert);
@@ -10,7 +10,8 @@
    roles come from the dataset) and, like the legged benchmark, replanning every 8 actions, each for
    the steps that fill about the same training time on that simulator (`Sim.steps`);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
-   uses, `--eval-workers` models side by side once every model is trained;
+   uses, `--eval-workers` models side by side once every model is trained, each in runs of
+   `--eval-chunk` episodes kept as they end (an ALOHA episode takes minutes on a CPU);
 4. writes `results.json` into `--work` and the simulator's section of BENCHMARKS.md: success,
    mean maximum reward, training time and one success and one failure video per model.
 
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import statistics
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -38,11 +40,13 @@ from common import (  # noqa: E402
     REPO,
     example_videos,
     latent_cache,
+    merged_eval_info,
     replace_section,
     run,
 )
 
 EVAL_SEED = 1000
+EVAL_BATCH = 2  # environments per `lerobot-eval` batch
 LOG_FREQ = 100
 
 
@@ -137,18 +141,29 @@ def step_seconds(log: Path, log_freq: int) -> float:
     return log_freq * len(seconds) * statistics.median(seconds) if seconds else float("nan")
 
 
-def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool, env: dict | None = None) -> dict:
+def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool, chunk: int, env: dict | None = None) -> dict:
+    """`name`'s `lerobot-eval` on `episodes` seeds from `EVAL_SEED`, as runs of `chunk` episodes each (a
+    multiple of `EVAL_BATCH`, so each run's batches are those of one whole run), kept as they finish and
+    merged into `{name}_eval/eval_info.json`: an interrupted evaluation loses at most one run."""
     out = work / f"{name}_eval"
     info = out / "eval_info.json"
     if not info.is_file():
-        length = [f"--env.episode_length={sim.smoke_steps}"] if smoke else []
-        run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
-             *sim.eval_args, *length, f"--eval.n_episodes={episodes}", "--eval.batch_size=2",
-             # LeRobot's asynchronous envs start their workers by forkserver, in which the gym
-             # package was never imported, so `gym_pusht/...` is not registered there.
-             "--eval.use_async_envs=false",
-             f"--seed={EVAL_SEED}", "--policy.device=cpu", f"--output_dir={out}"],
-            work / f"{name}_eval.log", env)  # fmt: skip
+        parts = []
+        for first in range(0, episodes, chunk):
+            part = out / f"episodes_{first:04d}"
+            if not (part / "eval_info.json").is_file():
+                shutil.rmtree(part, ignore_errors=True)  # an interrupted run's partial output
+                length = [f"--env.episode_length={sim.smoke_steps}"] if smoke else []
+                run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
+                     *sim.eval_args, *length, f"--eval.n_episodes={min(chunk, episodes - first)}",
+                     f"--eval.batch_size={EVAL_BATCH}",
+                     # LeRobot's asynchronous envs start their workers by forkserver, in which the gym
+                     # package was never imported, so `gym_pusht/...` is not registered there.
+                     "--eval.use_async_envs=false",
+                     f"--seed={EVAL_SEED + first}", "--policy.device=cpu", f"--output_dir={part}"],
+                    work / f"{name}_eval_{first:04d}.log", env)  # fmt: skip
+            parts.append(json.loads((part / "eval_info.json").read_text()))
+        info.write_text(json.dumps(merged_eval_info(parts), indent=2))
     return json.loads(info.read_text())["overall"]
 
 
@@ -171,6 +186,10 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=50, help="expert demonstrations to record")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
     parser.add_argument("--eval-workers", type=int, default=1, metavar="N", help="models evaluated side by side")
+    parser.add_argument(
+        "--eval-chunk", type=int, default=None, metavar="N",
+        help=f"episodes per lerobot-eval run (a multiple of {EVAL_BATCH}), each kept as it ends; default: all at once",
+    )  # fmt: skip
     parser.add_argument("--work", type=Path, default=None, help="default: outputs/bench/<sim>")
     parser.add_argument("--smoke", action="store_true", help="a minutes-long check of the whole pipeline")
     args = parser.parse_args()
@@ -180,6 +199,8 @@ def main() -> None:
         parser.error(f"unknown models {unknown}; expected some of {list(MODELS)}")
     if args.eval_workers < 1:
         parser.error(f"--eval-workers must be at least 1, got {args.eval_workers}.")
+    if args.eval_chunk is not None and (args.eval_chunk < 1 or args.eval_chunk % EVAL_BATCH):
+        parser.error(f"--eval-chunk must be a positive multiple of the batch size {EVAL_BATCH}, got {args.eval_chunk}.")
     args.work = args.work or REPO / "outputs" / "bench" / (f"{args.sim}_smoke" if args.smoke else args.sim)
     args.work.mkdir(parents=True, exist_ok=True)
     demos, episodes = (SMOKE["demos"], SMOKE["episodes"]) if args.smoke else (args.demos, args.episodes)
@@ -189,7 +210,8 @@ def main() -> None:
     train_s = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None) for name in names}
     env = PARALLEL_EVAL_ENV if args.eval_workers > 1 else None
     with ThreadPoolExecutor(max_workers=args.eval_workers) as pool:
-        jobs = {name: pool.submit(evaluate, args.work, sim, name, episodes, args.smoke, env) for name in names}
+        chunk = args.eval_chunk or episodes
+        jobs = {name: pool.submit(evaluate, args.work, sim, name, episodes, args.smoke, chunk, env) for name in names}
         for name, job in jobs.items():
             overall = job.result()
             steps = json.loads((checkpoint(args.work, name) / "train_config.json").read_text())["steps"]

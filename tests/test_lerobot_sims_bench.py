@@ -42,3 +42,26 @@ def test_a_model_trains_for_its_steps_on_the_simulator_and_smoke_steps_override_
     # A model the simulator leaves alone keeps its default, and every other option stays.
     assert bench.model_args(sim, "diffusion") == bench.MODELS["diffusion"]
     assert set(bench.model_args(sim, "act")) - set(bench.MODELS["act"]) == {"--steps=123"}
+
+
+def eval_part(successes, max_rewards, videos, eval_s):
+    metrics = {"sum_rewards": [10 * r for r in max_rewards], "max_rewards": max_rewards, "successes": successes,
+               "video_paths": videos, "predicted_video_paths": []}  # fmt: skip
+    return {"per_task": [{"task_group": "aloha", "task_id": 0, "metrics": metrics}],
+            "overall": {"n_episodes": len(successes), "eval_s": eval_s}}  # fmt: skip
+
+
+def test_runs_on_consecutive_seeds_merge_into_one_evaluation_averaged_over_episodes():
+    bench = load_script(SCRIPT, "lerobot_sims_bench")
+    first = eval_part([True, False], [4, 1], ["ep0.mp4", "ep1.mp4"], 10.0)
+    second = eval_part([True], [4], ["other_run_ep0.mp4"], 6.0)
+    merged = bench.merged_eval_info([first, second])
+    metrics = merged["per_task"][0]["metrics"]
+    assert metrics["successes"] == [True, False, True] and metrics["max_rewards"] == [4, 1, 4]
+    # The i-th video stays the i-th episode's: only the first run's videos are kept.
+    assert metrics["video_paths"] == ["ep0.mp4", "ep1.mp4"]
+    overall = merged["overall"]
+    # Averaged over the 3 episodes, not over the 2 runs (which would give 75% and 3.25).
+    assert overall["n_episodes"] == 3 and abs(overall["pc_success"] - 200 / 3) < 1e-9
+    assert abs(overall["avg_max_reward"] - 3.0) < 1e-9 and abs(overall["avg_sum_reward"] - 30.0) < 1e-9
+    assert overall["eval_s"] == 16.0 and merged["per_group"]["aloha"]["n_episodes"] == 3
