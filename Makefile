@@ -70,7 +70,7 @@ bench: install
 SIM ?= pusht
 SIM_MODELS ?=
 bench-sims: install
-	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/lerobot_sims.py --sim $(SIM) --eval-workers 2 \
+	MUJOCO_GL=egl HF_HUB_OFFLINE=1 $(PY) benchmarks/lerobot_sims.py --sim $(SIM) --eval-workers 2 --eval-chunk 20 \
 		$(if $(SIM_MODELS),--models $(SIM_MODELS)) $(if $(SMOKE),--smoke)
 
 benchmarks: install
