@@ -70,8 +70,8 @@ SIMS = {
                  ("decowam", "diffusion")),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
                  ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("decowam", "act"),
-                 # On the 2-core CPU of BENCHMARKS.md one ACT step at 480x640 takes 4.8 s and DECOWAM runs
-                 # 13 steps/s from its cache (built in 9 min): about 28 min each.
+                 # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.65 s, a DECOWAM step from
+                 # its cache 0.079 s (the cache built in 9 min): 27 and 30 min.
                  steps={"decowam": 16000, "act": 350}),
 }  # fmt: skip
 # DECOWAM's policy fields; its latent cache is built with the same ones.
