@@ -113,6 +113,7 @@ from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label,
 from common import (  # noqa: E402
     CACHED_LAYOUT_ARGS,
     CACHED_LAYOUT_ENV,
+    EVAL_BATCH,
     PARALLEL_EVAL_ENV,
     REPO,
     field_option,
@@ -299,7 +300,6 @@ def perturbed(perturbation: str) -> list[str]:
     return [] if perturbation == "none" else [f"--env.perturbation.kind={perturbation}"]
 
 
-EVAL_BATCH = 2
 ENV_OPTIONS: list[str] = []  # `--env` options of every policy's evaluation: the run's `--object-in-state`
 
 

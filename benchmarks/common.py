@@ -24,6 +24,7 @@ CACHED_LAYOUT_ARGS = ["--dataset.video_backend=torchcodec"]
 # Evaluations side by side (`--eval-workers`) take one intra-op thread each: two processes that each
 # spin two threads on two cores slow each other far more than twice.
 PARALLEL_EVAL_ENV = {"OMP_NUM_THREADS": "1"}
+EVAL_BATCH = 2  # environments per `lerobot-eval` batch, in every benchmark
 FIGURES = REPO / "benchmarks" / "figures"  # plots and videos that BENCHMARKS.md links
 FIGURES_LINK = FIGURES.relative_to(REPO).as_posix()  # ... as BENCHMARKS.md, at the root, links them
 

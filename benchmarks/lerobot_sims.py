@@ -35,6 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import (  # noqa: E402
     CACHED_LAYOUT_ARGS,
     CACHED_LAYOUT_ENV,
+    EVAL_BATCH,
     FIGURES_LINK,
     PARALLEL_EVAL_ENV,
     REPO,
@@ -46,7 +47,6 @@ from common import (  # noqa: E402
 )
 
 EVAL_SEED = 1000
-EVAL_BATCH = 2  # environments per `lerobot-eval` batch
 LOG_FREQ = 100
 
 
