@@ -12,12 +12,15 @@
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, `--eval-workers` models side by side once every model is trained, each in runs of
    `--eval-chunk` episodes kept as they end (an ALOHA episode takes minutes on a CPU);
-4. writes `results.json` into `--work` and the simulator's section of BENCHMARKS.md: success,
-   mean maximum reward, training time and one success and one failure video per model.
+4. writes each model's row into `benchmarks/results/lerobot_sims_SIM.json` and the simulator's
+   section of BENCHMARKS.md from all its rows: success, mean maximum reward, training time, one
+   success and one failure video per model and, where the task's reward counts stages (ALOHA), the
+   episodes reaching each stage. A model measured in an earlier run keeps its row until it is run
+   again, so one model can be added to a table without retraining the others.
 
 A step whose output exists is skipped, so an interrupted run continues where it stopped.
 `--smoke` checks the pipeline in minutes: 2 demonstrations, 2 training steps, 1 short episode,
-and BENCHMARKS.md left alone.
+its rows in `--work`/results.json, and BENCHMARKS.md left alone.
 """
 
 from __future__ import annotations
@@ -60,6 +63,9 @@ class Sim:
     # Training steps per model where they differ from `MODELS`: a step's cost depends on the images
     # (DECOWAM's does not, it trains from latents), so equal training time takes other step counts.
     steps: dict[str, int] = field(default_factory=dict)
+    # Rewards at which the task's reward marks a stage (ALOHA's 1 touched, 2 lifted, 3 both arms, 4
+    # transferred), for the table's count of episodes whose maximum reward reached each.
+    reward_stages: tuple[float, ...] = ()
 
 
 SIMS = {
@@ -72,7 +78,7 @@ SIMS = {
                  ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("decowam", "act"),
                  # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.65 s, a DECOWAM step from
                  # its cache 0.079 s (the cache built in 9 min): 27 and 30 min.
-                 steps={"decowam": 16000, "act": 350}),
+                 steps={"decowam": 16000, "act": 350}, reward_stages=(1, 2, 3, 4)),
 }  # fmt: skip
 # DECOWAM's policy fields; its latent cache is built with the same ones.
 DECOWAM_FIELDS = {"preset": "tiny", "n_action_steps": "8", "optimizer_lr": "3e-4", "action_horizon": "24"}
@@ -91,6 +97,7 @@ MODELS = {
                   "--steps=2600"],
 }  # fmt: skip
 SMOKE = {"demos": 2, "steps": 2, "episodes": 1}
+RESULTS = REPO / "benchmarks" / "results"  # each simulator's table rows, committed with the figures
 
 
 def checkpoint(work: Path, name: str) -> Path:
@@ -164,17 +171,30 @@ def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool, chunk:
                     work / f"{name}_eval_{first:04d}.log", env)  # fmt: skip
             parts.append(json.loads((part / "eval_info.json").read_text()))
         info.write_text(json.dumps(merged_eval_info(parts), indent=2))
-    return json.loads(info.read_text())["overall"]
+    return json.loads(info.read_text())
 
 
-def results_table(sim_name: str, results: dict[str, dict], videos: dict[str, dict[str, Path]]) -> list[str]:
-    lines = ["| model | steps | training time (min) | success (%) | mean max reward | videos |",
-             "|---|---:|---:|---:|---:|---|"]  # fmt: skip
+def stage_counts(info: dict, stages: tuple[float, ...]) -> list[int]:
+    """For each stage reward, how many of an evaluation's episodes reached it at their maximum."""
+    max_rewards = [r for task in info["per_task"] for r in task["metrics"]["max_rewards"]]
+    return [sum(r >= stage for r in max_rewards) for stage in stages]
+
+
+def results_table(sim: Sim, results: dict[str, dict]) -> list[str]:
+    """BENCHMARKS.md's table of `results` (model -> row), one line per model."""
+    stages = "/".join(f"{stage:g}" for stage in sim.reward_stages)
+    head = "| model | steps | training time (min) | episodes | success (%) | mean max reward |"
+    rule = "|---|---:|---:|---:|---:|---:|"
+    if sim.reward_stages:
+        head, rule = head + f" episodes reaching reward {stages} |", rule + "---:|"
+    lines = [head + " videos |", rule + "---|"]
     for name, row in results.items():
-        named = sorted(videos.get(name, {}).items())
-        links = ", ".join(f"[{kind}]({FIGURES_LINK}/{path.name})" for kind, path in named)
-        lines.append(f"| {name} | {row['steps']} | {row['train_s'] / 60:.0f} | {row['pc_success']:.0f} | "
-                     f"{row['avg_max_reward']:.3f} | {links} |")  # fmt: skip
+        links = ", ".join(f"[{kind}]({FIGURES_LINK}/{video})" for kind, video in sorted(row["videos"].items()))
+        cells = [name, row["steps"], f"{row['train_s'] / 60:.0f}", row["n_episodes"], f"{row['pc_success']:.0f}",
+                 f"{row['avg_max_reward']:.3f}"]  # fmt: skip
+        if sim.reward_stages:
+            cells.append("/".join(map(str, row["stage_counts"])))
+        lines.append("| " + " | ".join(map(str, [*cells, links])) + " |")
     return lines
 
 
@@ -205,7 +225,8 @@ def main() -> None:
     args.work.mkdir(parents=True, exist_ok=True)
     demos, episodes = (SMOKE["demos"], SMOKE["episodes"]) if args.smoke else (args.demos, args.episodes)
     data = record(args.work, sim, demos)
-    saved = args.work / "results.json"
+    saved = args.work / "results.json" if args.smoke else RESULTS / f"lerobot_sims_{args.sim}.json"
+    saved.parent.mkdir(exist_ok=True)
     results: dict[str, dict] = json.loads(saved.read_text()) if saved.is_file() else {}
     train_s = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None) for name in names}
     env = PARALLEL_EVAL_ENV if args.eval_workers > 1 else None
@@ -213,17 +234,20 @@ def main() -> None:
         chunk = args.eval_chunk or episodes
         jobs = {name: pool.submit(evaluate, args.work, sim, name, episodes, args.smoke, chunk, env) for name in names}
         for name, job in jobs.items():
-            overall = job.result()
+            info = job.result()
+            overall = info["overall"]
             steps = json.loads((checkpoint(args.work, name) / "train_config.json").read_text())["steps"]
+            # A smoke run publishes no videos into the figures BENCHMARKS.md links.
+            videos = {} if args.smoke else example_videos(args.work, name, args.sim)
             results[name] = {"steps": steps, "train_s": train_s[name],
                              "pc_success": overall["pc_success"], "avg_max_reward": overall["avg_max_reward"],
-                             "n_episodes": overall["n_episodes"]}  # fmt: skip
-            saved.write_text(json.dumps(results, indent=1))
+                             "n_episodes": overall["n_episodes"], "stage_counts": stage_counts(info, sim.reward_stages),
+                             "videos": {kind: path.name for kind, path in videos.items()}}  # fmt: skip
+            saved.write_text(json.dumps(results, indent=1) + "\n")
+    table = results_table(sim, results)
     if args.smoke:
-        print("\n".join(results_table(args.sim, results, {})))
+        print("\n".join(table))
         return
-    videos = {name: example_videos(args.work, name, args.sim) for name in results}
-    table = results_table(args.sim, results, videos)
     replace_section(REPO / "BENCHMARKS.md", f"<!-- lerobot-sims:{args.sim}:begin -->",
                     f"<!-- lerobot-sims:{args.sim}:end -->", ["", *table, ""])  # fmt: skip
     print("\n".join(table))

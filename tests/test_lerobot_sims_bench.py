@@ -15,12 +15,19 @@ SCRIPT = Path(__file__).resolve().parents[1] / "benchmarks" / "lerobot_sims.py"
 
 def test_pusht_smoke_trains_and_evaluates_decowam_from_its_cache_beside_diffusion_policy(tmp_path):
     work = tmp_path / "pusht"
+    work.mkdir()
+    # A model measured by an earlier run keeps its row; the models run now add theirs.
+    earlier = {"steps": 7, "train_s": 60.0, "pc_success": 50.0, "avg_max_reward": 0.5, "n_episodes": 2,
+               "stage_counts": [], "videos": {}}  # fmt: skip
+    (work / "results.json").write_text(json.dumps({"act": earlier}))
     run([sys.executable, str(SCRIPT), "--sim", "pusht", "--smoke", "--models", "decowam,diffusion",
          "--eval-workers", "2", "--work", str(work)], cwd=tmp_path)  # fmt: skip
     results = json.loads((work / "results.json").read_text())
-    assert set(results) == {"decowam", "diffusion"}
-    for row in results.values():
+    assert set(results) == {"act", "decowam", "diffusion"} and results["act"] == earlier
+    for name in ("decowam", "diffusion"):
+        row = results[name]
         assert row["steps"] == 2 and row["n_episodes"] == 1 and 0.0 <= row["avg_max_reward"] <= 1.0
+        assert row["videos"] == {}  # a smoke run publishes none
     cache = json.loads((work / "latent_cache.json").read_text())
     assert Path(cache["path"]).is_file() and cache["seconds"] >= 0
     # The cache's build time counts in DECOWAM's budget.
@@ -65,3 +72,20 @@ def test_runs_on_consecutive_seeds_merge_into_one_evaluation_averaged_over_episo
     assert overall["n_episodes"] == 3 and abs(overall["pc_success"] - 200 / 3) < 1e-9
     assert abs(overall["avg_max_reward"] - 3.0) < 1e-9 and abs(overall["avg_sum_reward"] - 30.0) < 1e-9
     assert overall["eval_s"] == 16.0 and merged["per_group"]["aloha"]["n_episodes"] == 3
+
+
+def test_the_table_counts_the_episodes_reaching_each_reward_stage_and_links_each_models_videos():
+    bench = load_script(SCRIPT, "lerobot_sims_bench")
+    info = eval_part([False, True, False], [2, 4, 0], [], 1.0)
+    assert bench.stage_counts(info, (1, 2, 3, 4)) == [2, 2, 1, 1]
+    assert bench.stage_counts(info, ()) == []
+    row = {"steps": 10, "train_s": 600.0, "pc_success": 100 / 3, "avg_max_reward": 2.0, "n_episodes": 3,
+           "stage_counts": [2, 2, 1, 1], "videos": {"success": "aloha_m_success.mp4"}}  # fmt: skip
+    staged = bench.Sim(["expert"], "local/x", [], 10, ("decowam",), reward_stages=(1, 2, 3, 4))
+    head, _, line = bench.results_table(staged, {"m": row})
+    assert head.split("|")[-3].strip() == "episodes reaching reward 1/2/3/4"
+    assert line == ("| m | 10 | 10 | 3 | 33 | 2.000 | 2/2/1/1 | "
+                    "[success](benchmarks/figures/aloha_m_success.mp4) |")  # fmt: skip
+    # Without stages (PushT's reward is the goal's coverage) the column is left out.
+    unstaged = bench.Sim(["expert"], "local/x", [], 10, ("decowam",))
+    assert len(bench.results_table(unstaged, {"m": row})[2].split("|")) == len(line.split("|")) - 1
