@@ -44,6 +44,7 @@ import subprocess
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -91,10 +92,26 @@ def _is_number(text: str) -> bool:
         return False
 
 
-def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, beyond_delay: int | None = None) -> list[str]:
+@dataclass(frozen=True)
+class Guidance:
+    """How RTC is guided, where it differs from the defaults: `beyond_delay`, the actions past the delay
+    guided (default two thirds of the chunk), and `max_weight`, LeRobot's `max_guidance_weight` (default
+    its 10) for the `rtc` mode."""
+
+    beyond_delay: int | None = None
+    max_weight: float | None = None
+
+    def suffix(self, mode: str) -> str:
+        """The folder suffix of `mode`'s episodes under this guidance, so that no variant reuses another's."""
+        beyond = "" if mode == "sync" or self.beyond_delay is None else f"_beyond{self.beyond_delay}"
+        weight = "" if mode != "rtc" or self.max_weight is None else f"_weight{self.max_weight:g}"
+        return beyond + weight
+
+
+def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, guidance: Guidance = Guidance()) -> list[str]:
     """`lerobot-rollout` flags of `mode` for the checkpoint's chunk (`action_horizon`,
     `n_action_steps`) at `latency` simulated seconds per chunk; RTC guides two thirds of the chunk,
-    or with `beyond_delay` the actions the delay consumes and that many more."""
+    or with `guidance.beyond_delay` the actions the delay consumes and that many more."""
     if mode == "sync":
         return ["--inference.type=sync"]
     path = checkpoint / "config.json"
@@ -111,13 +128,17 @@ def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, beyond_delay: 
     # queue runs dry first and the robot waits, as in synchronous execution.
     delay = math.ceil(latency * POLICY_HZ)
     threshold = min(horizon, max(horizon - steps, delay + 1))
-    guided = round(2 * horizon / 3) if beyond_delay is None else min(horizon, delay + beyond_delay)
+    beyond = guidance.beyond_delay
+    guided = round(2 * horizon / 3) if beyond is None else min(horizon, delay + beyond)
     flags = [
         "--inference.type=rtc",
         f"--inference.queue_threshold={threshold}",
         f"--inference.rtc.execution_horizon={guided}",
     ]
-    return [*flags, "--inference.rtc.max_guidance_weight=1e-9"] if mode == "naive" else flags
+    if mode == "naive":
+        return [*flags, "--inference.rtc.max_guidance_weight=1e-9"]
+    weight = [] if guidance.max_weight is None else [f"--inference.rtc.max_guidance_weight={guidance.max_weight:g}"]
+    return flags + weight
 
 
 def measured_latency(checkpoint: Path) -> float:
@@ -151,7 +172,7 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
             f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
             f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
             "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
-            *mode_flags(checkpoint, mode, latency, args.guide_beyond_delay),
+            *mode_flags(checkpoint, mode, latency, args.guidance),
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:
@@ -207,14 +228,12 @@ def summarize(episodes: list[dict]) -> dict:
     }
 
 
-def mode_folder(work: Path, mode: str, latency_key: str, beyond_delay: int | None = None) -> Path:
-    """Where the episodes of `mode` at `latency_key` (`0.65`) go; an asynchronous mode guided over
-    `--guide-beyond-delay` actions has a folder of its own, so that neither reuses the other's."""
-    guided = "" if mode == "sync" or beyond_delay is None else f"_beyond{beyond_delay}"
-    return work / f"{mode}_{latency_key}{guided}"
+def mode_folder(work: Path, mode: str, latency_key: str, guidance: Guidance = Guidance()) -> Path:
+    """Where the episodes of `mode` at `latency_key` (`0.65`) go under `guidance`."""
+    return work / f"{mode}_{latency_key}{guidance.suffix(mode)}"
 
 
-def plot(work: Path, latency_key: str, seed: int, beyond_delay: int | None = None) -> Path:
+def plot(work: Path, latency_key: str, seed: int, guidance: Guidance = Guidance()) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -222,7 +241,7 @@ def plot(work: Path, latency_key: str, seed: int, beyond_delay: int | None = Non
 
     figure, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for mode in MODES:
-        path = mode_folder(work, mode, latency_key, beyond_delay) / f"seed_{seed:06d}.json"
+        path = mode_folder(work, mode, latency_key, guidance) / f"seed_{seed:06d}.json"
         if not path.is_file():
             continue  # a mode not run at this latency
         record = json.loads(path.read_text())
@@ -274,9 +293,16 @@ def main() -> None:
         "--guide-beyond-delay", type=int, default=None, metavar="N",
         help="RTC guides the actions the delay consumes and N more (default: two thirds of the chunk)",
     )  # fmt: skip
+    parser.add_argument(
+        "--guidance-weight", type=float, default=None, metavar="W",
+        help="RTC's `max_guidance_weight`, how hard a chunk is held to the previous one (default: LeRobot's 10)",
+    )  # fmt: skip
     args = parser.parse_args()
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}.")
+    if args.guidance_weight is not None and args.guidance_weight <= 0:
+        parser.error(f"--guidance-weight must be positive, got {args.guidance_weight}.")
+    args.guidance = Guidance(args.guide_beyond_delay, args.guidance_weight)
     args.work.mkdir(parents=True, exist_ok=True)
     plan = latency_modes(args.latencies)
     for _, modes in plan:  # a checkpoint that cannot run a planned mode stops here, before any rollout
@@ -290,11 +316,11 @@ def main() -> None:
         label = f"{latency:.2f}" + (" (measured)" if key == "measured" else "")
         results.setdefault(label, {})
         for mode in modes:
-            out = mode_folder(args.work, mode, f"{latency:.2f}", args.guide_beyond_delay)
+            out = mode_folder(args.work, mode, f"{latency:.2f}", args.guidance)
             episodes = [episode_measures(record) for record in rollouts(args.checkpoint, args, mode, latency, out)]
             results[label][mode] = summarize(episodes)
             print(label, mode, json.dumps(results[label][mode]), flush=True)
-    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.guide_beyond_delay)
+    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.guidance)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
     lines = table(results)

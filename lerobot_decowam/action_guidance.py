@@ -31,8 +31,14 @@ class ChunkGuidance:
     `prefix` is `[B, T, A']` or `[T, A']` with `T <= K` and `A' <= A`, in the policy's
     normalized action units (what `predict_action_chunk` returned); steps past `T` and
     channels past `A'` are not guided. `inference_delay` actions of the prefix run while
-    the chunk is computed; `execution_horizon` (at most `T`) is where the guidance weight
-    reaches 0, the processor's configured horizon when `None`.
+    the chunk is computed; `execution_horizon` (at most the prefix's unpadded length) is where
+    the guidance weight reaches 0, the processor's configured horizon when `None`.
+
+    `lerobot-rollout`'s RTC engine pads a leftover shorter than its execution horizon with zero
+    rows to that horizon, and LeRobot's processor, which ends the horizon at the leftover's end,
+    then sees the padded length and would pull the chunk toward the zeros (the mean action, in
+    normalized units). A real action is never exactly zero in every channel, so trailing
+    all-zero rows are taken for that padding and the horizon ends before them.
     """
 
     processor: RTCProcessor
@@ -51,7 +57,7 @@ class ChunkGuidance:
             self.processor.rtc_config.execution_horizon if self.execution_horizon is None else self.execution_horizon
         )
         # A prefix shorter than the horizon has nothing to blend beyond its end.
-        self.execution_horizon = min(int(horizon), self.prefix.shape[1])
+        self.execution_horizon = min(int(horizon), unpadded_length(self.prefix))
 
     def flow(self, velocity: ActionFlow, actions: torch.Tensor, sigma: float) -> torch.Tensor:
         """The guided velocity at noise level `sigma` for `actions [B, K, A]`; `velocity` is the model's."""
@@ -80,6 +86,12 @@ class ChunkGuidance:
             execution_horizon=self.execution_horizon,
         )
         return guided.to(actions.dtype)
+
+
+def unpadded_length(prefix: torch.Tensor) -> int:
+    """Steps of `prefix [B, T, A]` up to its last row that is not zero in every channel of every sample."""
+    filled = prefix.ne(0).flatten(start_dim=2).any(dim=2).any(dim=0).nonzero()
+    return int(filled[-1]) + 1 if len(filled) else 0
 
 
 def plain_flow(velocity: ActionFlow, actions: torch.Tensor, sigma: float) -> torch.Tensor:

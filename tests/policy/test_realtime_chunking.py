@@ -6,7 +6,7 @@ import pytest
 import torch
 from lerobot.policies.rtc.configuration_rtc import RTCConfig
 from lerobot.policies.rtc.modeling_rtc import RTCProcessor
-from lerobot.rollout.inference.rtc import supports_rtc_inference
+from lerobot.rollout.inference.rtc import _normalize_prev_actions_length, supports_rtc_inference
 
 from lerobot_decowam.action_guidance import ChunkGuidance
 from lerobot_decowam.modeling_decowam import DecowamPolicy
@@ -46,6 +46,22 @@ def test_a_guided_chunk_continues_the_actions_still_executing(stage1_dir):
     start = (guided[:delay] - free[:delay]).abs().mean()
     end = (guided[HORIZON:] - free[HORIZON:]).abs().mean()
     assert end < 0.25 * start
+
+
+def test_a_leftover_padded_to_the_horizon_by_lerobot_rollout_is_guided_as_the_leftover_itself(stage1_dir):
+    policy = _policy(stage1_dir, rtc_config=RTCConfig(execution_horizon=HORIZON))
+    batch, leftover = live_batch(batch=1), _prefix()[:10]
+    # lerobot-rollout's RTC engine pads a short leftover with zero rows to the execution horizon.
+    padded = _normalize_prev_actions_length(leftover, target_steps=HORIZON)
+    assert padded.shape == (HORIZON, 14) and not padded[10:].any()
+    own = policy.predict_action_chunk(batch, inference_delay=4, prev_chunk_left_over=leftover)
+    torch.testing.assert_close(policy.predict_action_chunk(batch, inference_delay=4, prev_chunk_left_over=padded), own)
+    # Rows that are actions, however near zero, are guided toward: the chunk's steps 10-15 would be pulled
+    # toward the mean action if the padding were taken for actions.
+    near_zero = torch.cat([leftover, torch.full((HORIZON - 10, 14), 1e-6)])
+    toward = policy.predict_action_chunk(batch, inference_delay=4, prev_chunk_left_over=near_zero)
+    assert (toward[0, 10:HORIZON] - own[0, 10:HORIZON]).abs().max() > 0.05
+    assert (toward[0, 10:HORIZON].abs().mean()) < own[0, 10:HORIZON].abs().mean()
 
 
 def test_the_first_chunk_and_a_policy_without_rtc_are_unguided(stage1_dir):
