@@ -2,6 +2,7 @@
 
     python benchmarks/realtime_chunking.py --checkpoint CKPT [--task PickPlaceNear-v0] [--seeds 10]
         [--latencies measured,1.3] [--time-scale 0.25] [--seconds 20] [--work outputs/bench/rtc] [--workers 1]
+        [--guide-beyond-delay N] [--guidance-weight W]
 
 Every run is LeRobot's `lerobot-rollout` on `--robot.type=armdog_sim` in real time, one process per
 seed (seeds from 1000, which no demonstration uses), with the checkpoint's chunks taking exactly
@@ -19,7 +20,9 @@ Both asynchronous modes start the next chunk when `action_horizon - n_action_ste
 checkpoint's actions are left (40 of 48: replanning about every 8 actions, as `lerobot-eval` runs
 it), or earlier where the latency would otherwise empty the queue first (at most the whole
 chunk), and RTC blends over two thirds of the chunk (32 of 48), or with `--guide-beyond-delay N`
-over the actions the delay consumes and N more, so that the executed ones follow the new chunk. Writes
+over the actions the delay consumes and N more, so that the executed ones follow the new chunk, and
+with `--guidance-weight W` holds each chunk to the previous one at most with LeRobot's
+`max_guidance_weight` W instead of its 10. Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
@@ -318,8 +321,9 @@ def main() -> None:
         for mode in modes:
             out = mode_folder(args.work, mode, f"{latency:.2f}", args.guidance)
             episodes = [episode_measures(record) for record in rollouts(args.checkpoint, args, mode, latency, out)]
-            results[label][mode] = summarize(episodes)
-            print(label, mode, json.dumps(results[label][mode]), flush=True)
+            name = mode + args.guidance.suffix(mode)  # `rtc_weight1`: the table names a variant's rows
+            results[label][name] = summarize(episodes)
+            print(label, name, json.dumps(results[label][name]), flush=True)
     figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.guidance)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
