@@ -49,6 +49,8 @@ from common import (  # noqa: E402
     run,
 )
 
+from lerobot_decowam.evaluation.scripted_policy import scripted_eval_command  # noqa: E402
+
 EVAL_SEED = 1000
 LOG_FREQ = 100
 
@@ -59,7 +61,7 @@ class Sim:
     repo_id: str
     eval_args: list[str]  # `lerobot-eval` env options
     smoke_steps: int  # episode length of a smoke evaluation
-    models: tuple[str, ...]  # the default `--models`: DECOWAM and the peer its goal on this simulator names
+    models: tuple[str, ...]  # the default `--models`: the mean action, DECOWAM and the peer its goal here names
     # Training steps per model where they differ from `MODELS`: a step's cost depends on the images
     # (DECOWAM's does not, it trains from latents), so equal training time takes other step counts.
     steps: dict[str, int] = field(default_factory=dict)
@@ -73,9 +75,9 @@ SIMS = {
     # unless told, and the policies must see what they were trained on.
     "pusht": Sim(["lerobot_decowam.sim.pusht_expert"], "local/pusht_expert",
                  ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20,
-                 ("decowam", "diffusion")),
+                 ("mean", "decowam", "diffusion")),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
-                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("decowam", "act"),
+                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("mean", "decowam", "act"),
                  # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.65 s, a DECOWAM step from
                  # its cache 0.079 s (the cache built in 9 min): 27 and 30 min.
                  steps={"decowam": 16000, "act": 350}, reward_stages=(1, 2, 3, 4)),
@@ -96,6 +98,8 @@ MODELS = {
                   "--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10", "--batch_size=8",
                   "--steps=2600"],
 }  # fmt: skip
+# Baselines that need no training, played by the scripted policy through `lerobot-eval`; their table rows.
+BASELINES = {"mean": "always the mean action"}
 SMOKE = {"demos": 2, "steps": 2, "episodes": 1}
 RESULTS = REPO / "benchmarks" / "results"  # each simulator's table rows, committed with the figures
 
@@ -148,10 +152,21 @@ def step_seconds(log: Path, log_freq: int) -> float:
     return log_freq * len(seconds) * statistics.median(seconds) if seconds else float("nan")
 
 
-def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool, chunk: int, env: dict | None = None) -> dict:
+def mean_action_plan(work: Path, data: Path, episodes: int) -> Path:
+    """The scripted policy's plan holding the demonstrations' mean action (`meta/stats.json`) for the whole
+    of each of `episodes` episodes."""
+    mean = json.loads((data / "meta" / "stats.json").read_text())["action"]["mean"]
+    plan = work / "mean_action_plan.json"
+    plan.write_text(json.dumps([[mean]] * episodes))
+    return plan
+
+
+def evaluate(work: Path, data: Path, sim: Sim, name: str, episodes: int, smoke: bool, chunk: int,
+             env: dict | None = None) -> dict:  # fmt: skip
     """`name`'s `lerobot-eval` on `episodes` seeds from `EVAL_SEED`, as runs of `chunk` episodes each (a
     multiple of `EVAL_BATCH`, so each run's batches are those of one whole run), kept as they finish and
-    merged into `{name}_eval/eval_info.json`: an interrupted evaluation loses at most one run."""
+    merged into `{name}_eval/eval_info.json`: an interrupted evaluation loses at most one run. A baseline
+    (`BASELINES`) is played by the scripted policy, a model from its checkpoint."""
     out = work / f"{name}_eval"
     info = out / "eval_info.json"
     if not info.is_file():
@@ -161,14 +176,18 @@ def evaluate(work: Path, sim: Sim, name: str, episodes: int, smoke: bool, chunk:
             if not (part / "eval_info.json").is_file():
                 shutil.rmtree(part, ignore_errors=True)  # an interrupted run's partial output
                 length = [f"--env.episode_length={sim.smoke_steps}"] if smoke else []
-                run([sys.executable, "-m", "lerobot.scripts.lerobot_eval", f"--policy.path={checkpoint(work, name)}",
-                     *sim.eval_args, *length, f"--eval.n_episodes={min(chunk, episodes - first)}",
-                     f"--eval.batch_size={EVAL_BATCH}",
-                     # LeRobot's asynchronous envs start their workers by forkserver, in which the gym
-                     # package was never imported, so `gym_pusht/...` is not registered there.
-                     "--eval.use_async_envs=false",
-                     f"--seed={EVAL_SEED + first}", "--policy.device=cpu", f"--output_dir={part}"],
-                    work / f"{name}_eval_{first:04d}.log", env)  # fmt: skip
+                eval_args = [*sim.eval_args, *length, f"--eval.n_episodes={min(chunk, episodes - first)}",
+                             f"--eval.batch_size={EVAL_BATCH}",
+                             # LeRobot's asynchronous envs start their workers by forkserver, in which the gym
+                             # package was never imported, so `gym_pusht/...` is not registered there.
+                             "--eval.use_async_envs=false", f"--seed={EVAL_SEED + first}"]  # fmt: skip
+                if name in BASELINES:
+                    command = scripted_eval_command(part, *eval_args, plan=mean_action_plan(work, data, chunk))
+                else:
+                    command = [sys.executable, "-m", "lerobot.scripts.lerobot_eval",
+                               f"--policy.path={checkpoint(work, name)}", "--policy.device=cpu", *eval_args,
+                               f"--output_dir={part}"]  # fmt: skip
+                run(command, work / f"{name}_eval_{first:04d}.log", env)
             parts.append(json.loads((part / "eval_info.json").read_text()))
         info.write_text(json.dumps(merged_eval_info(parts), indent=2))
     return json.loads(info.read_text())
@@ -188,9 +207,12 @@ def results_table(sim: Sim, results: dict[str, dict]) -> list[str]:
     if sim.reward_stages:
         head, rule = head + f" episodes reaching reward {stages} |", rule + "---:|"
     lines = [head + " videos |", rule + "---|"]
-    for name, row in results.items():
+    # The baselines first, then the models in the order they were measured.
+    for name, row in sorted(results.items(), key=lambda item: item[0] not in BASELINES):
         links = ", ".join(f"[{kind}]({FIGURES_LINK}/{video})" for kind, video in sorted(row["videos"].items()))
-        cells = [name, row["steps"], f"{row['train_s'] / 60:.0f}", row["n_episodes"], f"{row['pc_success']:.0f}",
+        trained = row["steps"] is not None
+        cells = [BASELINES.get(name, name), row["steps"] if trained else "",
+                 f"{row['train_s'] / 60:.0f}" if trained else "", row["n_episodes"], f"{row['pc_success']:.0f}",
                  f"{row['avg_max_reward']:.3f}"]  # fmt: skip
         if sim.reward_stages:
             cells.append("/".join(map(str, row["stage_counts"])))
@@ -201,7 +223,8 @@ def results_table(sim: Sim, results: dict[str, dict]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sim", choices=tuple(SIMS), required=True)
-    models_help = f"comma-separated, of {', '.join(MODELS)}; default: DECOWAM and the simulator's peer"
+    models_help = (f"comma-separated, of {', '.join([*BASELINES, *MODELS])}; default: the mean action, DECOWAM and "
+                   "the simulator's peer")  # fmt: skip
     parser.add_argument("--models", default=None, help=models_help)
     parser.add_argument("--demos", type=int, default=50, help="expert demonstrations to record")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
@@ -215,8 +238,8 @@ def main() -> None:
     args = parser.parse_args()
     sim = SIMS[args.sim]
     names = args.models.split(",") if args.models else list(sim.models)
-    if unknown := sorted(set(names) - set(MODELS)):
-        parser.error(f"unknown models {unknown}; expected some of {list(MODELS)}")
+    if unknown := sorted(set(names) - set(MODELS) - set(BASELINES)):
+        parser.error(f"unknown models {unknown}; expected some of {[*BASELINES, *MODELS]}")
     if args.eval_workers < 1:
         parser.error(f"--eval-workers must be at least 1, got {args.eval_workers}.")
     if args.eval_chunk is not None and (args.eval_chunk < 1 or args.eval_chunk % EVAL_BATCH):
@@ -228,18 +251,21 @@ def main() -> None:
     saved = args.work / "results.json" if args.smoke else RESULTS / f"lerobot_sims_{args.sim}.json"
     saved.parent.mkdir(exist_ok=True)
     results: dict[str, dict] = json.loads(saved.read_text()) if saved.is_file() else {}
-    train_s = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None) for name in names}
+    train_s = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None)
+               for name in names if name not in BASELINES}  # fmt: skip
     env = PARALLEL_EVAL_ENV if args.eval_workers > 1 else None
     with ThreadPoolExecutor(max_workers=args.eval_workers) as pool:
         chunk = args.eval_chunk or episodes
-        jobs = {name: pool.submit(evaluate, args.work, sim, name, episodes, args.smoke, chunk, env) for name in names}
+        jobs = {name: pool.submit(evaluate, args.work, data, sim, name, episodes, args.smoke, chunk, env)
+                for name in names}  # fmt: skip
         for name, job in jobs.items():
             info = job.result()
             overall = info["overall"]
-            steps = json.loads((checkpoint(args.work, name) / "train_config.json").read_text())["steps"]
+            config = checkpoint(args.work, name) / "train_config.json"
+            steps = None if name in BASELINES else json.loads(config.read_text())["steps"]
             # A smoke run publishes no videos into the figures BENCHMARKS.md links.
             videos = {} if args.smoke else example_videos(args.work, name, args.sim)
-            results[name] = {"steps": steps, "train_s": train_s[name],
+            results[name] = {"steps": steps, "train_s": train_s.get(name, 0.0),
                              "pc_success": overall["pc_success"], "avg_max_reward": overall["avg_max_reward"],
                              "n_episodes": overall["n_episodes"], "stage_counts": stage_counts(info, sim.reward_stages),
                              "videos": {kind: path.name for kind, path in videos.items()}}  # fmt: skip

@@ -20,14 +20,19 @@ def test_pusht_smoke_trains_and_evaluates_decowam_from_its_cache_beside_diffusio
     earlier = {"steps": 7, "train_s": 60.0, "pc_success": 50.0, "avg_max_reward": 0.5, "n_episodes": 2,
                "stage_counts": [], "videos": {}}  # fmt: skip
     (work / "results.json").write_text(json.dumps({"act": earlier}))
-    run([sys.executable, str(SCRIPT), "--sim", "pusht", "--smoke", "--models", "decowam,diffusion",
+    run([sys.executable, str(SCRIPT), "--sim", "pusht", "--smoke", "--models", "mean,decowam,diffusion",
          "--eval-workers", "2", "--work", str(work)], cwd=tmp_path)  # fmt: skip
     results = json.loads((work / "results.json").read_text())
-    assert set(results) == {"act", "decowam", "diffusion"} and results["act"] == earlier
-    for name in ("decowam", "diffusion"):
+    assert set(results) == {"act", "mean", "decowam", "diffusion"} and results["act"] == earlier
+    for name in ("mean", "decowam", "diffusion"):
         row = results[name]
-        assert row["steps"] == 2 and row["n_episodes"] == 1 and 0.0 <= row["avg_max_reward"] <= 1.0
+        assert row["n_episodes"] == 1 and 0.0 <= row["avg_max_reward"] <= 1.0
+        assert row["steps"] == (None if name == "mean" else 2)
         assert row["videos"] == {}  # a smoke run publishes none
+    # The baseline held the demonstrations' mean action through its episode, with nothing trained.
+    mean = json.loads((work / "data" / "meta" / "stats.json").read_text())["action"]["mean"]
+    assert json.loads((work / "mean_action_plan.json").read_text()) == [[mean]]
+    assert results["mean"]["train_s"] == 0.0 and not (work / "mean").exists()
     cache = json.loads((work / "latent_cache.json").read_text())
     assert Path(cache["path"]).is_file() and cache["seconds"] >= 0
     # The cache's build time counts in DECOWAM's budget.
@@ -86,6 +91,10 @@ def test_the_table_counts_the_episodes_reaching_each_reward_stage_and_links_each
     assert head.split("|")[-3].strip() == "episodes reaching reward 1/2/3/4"
     assert line == ("| m | 10 | 10 | 3 | 33 | 2.000 | 2/2/1/1 | "
                     "[success](benchmarks/figures/aloha_m_success.mp4) |")  # fmt: skip
+    # A baseline comes first, named as a row, with no steps or training time.
+    baseline = {**row, "steps": None, "train_s": 0.0, "videos": {}}
+    lines = bench.results_table(staged, {"m": row, "mean": baseline})
+    assert lines[2] == "| always the mean action |  |  | 3 | 33 | 2.000 | 2/2/1/1 |  |" and lines[3] == line
     # Without stages (PushT's reward is the goal's coverage) the column is left out.
     unstaged = bench.Sim(["expert"], "local/x", [], 10, ("decowam",))
     assert len(bench.results_table(unstaged, {"m": row})[2].split("|")) == len(line.split("|")) - 1

@@ -26,7 +26,7 @@ from lerobot_decowam.sim.legged.progress import main as progress_main
 from lerobot_decowam.sim.legged.trace import main as trace_main
 
 from ..lerobot_cli import ENV, lerobot_eval, lerobot_rollout, lerobot_train
-from .scripted_policy import scripted_eval
+from .scripted import scripted_eval
 
 SEED = 7
 EPISODES = 2

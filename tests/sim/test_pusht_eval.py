@@ -13,7 +13,7 @@ import pytest
 from lerobot_decowam.sim.pusht import record_pusht_dataset
 
 from ..lerobot_cli import lerobot_eval, lerobot_train
-from .scripted_policy import scripted_eval
+from .scripted import scripted_eval
 
 
 def test_pusht_checkpoint_runs_in_lerobot_eval(tmp_path):

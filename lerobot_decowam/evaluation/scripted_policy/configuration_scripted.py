@@ -2,8 +2,8 @@
 
 It is registered the way every LeRobot policy is (`PreTrainedConfig.register_subclass`), and
 LeRobot's factory finds `ScriptedPolicy` in the sibling `modeling_scripted` module and
-`make_scripted_pre_post_processors` in `processor_scripted`. `eval_scripted.py` imports this
-module and then runs `lerobot-eval`'s own entry point.
+`make_scripted_pre_post_processors` in `processor_scripted`. `eval_scripted` imports this
+module and then runs `lerobot-eval`'s own entry point; nothing else registers it.
 """
 
 from __future__ import annotations

@@ -6,9 +6,10 @@ import json
 from pathlib import Path
 
 import torch
-from configuration_scripted import ScriptedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import OBS_STATE
+
+from lerobot_decowam.evaluation.scripted_policy.configuration_scripted import ScriptedConfig
 
 
 class ScriptedPolicy(PreTrainedPolicy):
