@@ -136,20 +136,19 @@ def train(work: Path, data: Path, sim: Sim, name: str, smoke_steps: int | None) 
              f"--dataset.root={data}", "--dataset.video_backend=pyav", "--policy.device=cpu",
              "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", "--save_freq=1000",
              f"--log_freq={log_freq}", *args, *extra, f"--output_dir={work / name}"], log, layout)  # fmt: skip
-    return cache_seconds + step_seconds(log, log_freq)
+    steps = json.loads((checkpoint(work, name) / "train_config.json").read_text())["steps"]
+    return cache_seconds + step_seconds(log, steps)
 
 
-def step_seconds(log: Path, log_freq: int) -> float:
-    """Logged steps times the median `updt_s + data_s`: the training time without start-up and saving.
-
-    LeRobot prints steps rounded (`step:3K`), so the steps are counted from the logged intervals.
-    """
+def step_seconds(log: Path, steps: int) -> float:
+    """`steps` times the median `updt_s + data_s` of the logged intervals: the training time without
+    start-up and saving (a run of 350 steps logged every 100 logs 3 intervals, and trains 350 steps)."""
     seconds = []
     for line in log.read_text().replace("\r", "\n").splitlines():
         fields = dict(part.split(":", 1) for part in line.split() if ":" in part)
         if "updt_s" in fields and "data_s" in fields:
             seconds.append(float(fields["updt_s"]) + float(fields["data_s"]))
-    return log_freq * len(seconds) * statistics.median(seconds) if seconds else float("nan")
+    return steps * statistics.median(seconds) if seconds else float("nan")
 
 
 def mean_action_plan(work: Path, data: Path, episodes: int) -> Path:

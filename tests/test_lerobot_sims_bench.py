@@ -98,3 +98,13 @@ def test_the_table_counts_the_episodes_reaching_each_reward_stage_and_links_each
     # Without stages (PushT's reward is the goal's coverage) the column is left out.
     unstaged = bench.Sim(["expert"], "local/x", [], 10, ("decowam",))
     assert len(bench.results_table(unstaged, {"m": row})[2].split("|")) == len(line.split("|")) - 1
+
+
+def test_training_time_counts_every_step_not_only_the_logged_intervals(tmp_path):
+    bench = load_script(SCRIPT, "lerobot_sims_bench")
+    # 350 steps logged every 100: three intervals are logged, and 350 steps were trained.
+    lines = [f"step:{k}00 smpl:{k}K ep:1 epch:0.5 loss:0.4 grdn:1.0 lr:1.0e-04 updt_s:{u} data_s:0.05"
+             for k, u in ((1, 4.55), (2, 4.65), (3, 4.75))]  # fmt: skip
+    log = tmp_path / "act.log"
+    log.write_text("INFO start\n" + "\n".join(lines) + "\n")
+    assert abs(bench.step_seconds(log, 350) - 350 * 4.7) < 1e-9
