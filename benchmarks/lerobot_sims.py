@@ -75,7 +75,9 @@ SIMS = {
     # unless told, and the policies must see what they were trained on.
     "pusht": Sim(["lerobot_decowam.sim.pusht_expert"], "local/pusht_expert",
                  ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20,
-                 ("mean", "decowam", "diffusion")),
+                 ("mean", "decowam", "diffusion"),
+                 # A Diffusion Policy step at 96x96 takes 0.62 s and an ACT step 0.94 s: 27 min each.
+                 steps={"act": 1750}),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
                  ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("mean", "decowam", "act"),
                  # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.65 s, a DECOWAM step from

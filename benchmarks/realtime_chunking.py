@@ -249,8 +249,9 @@ def plot(work: Path, latency_key: str, seed: int, guidance: Guidance = Guidance(
             continue  # a mode not run at this latency
         record = json.loads(path.read_text())
         commands = np.asarray(record["commands"])
-        axes[0].step(commands[:, 0], commands[:, 1 + 1], where="post", label=mode)
-        axes[1].step(commands[:, 0], commands[:, 1 + 7], where="post", label=mode)
+        label = mode + guidance.suffix(mode)
+        axes[0].step(commands[:, 0], commands[:, 1 + 1], where="post", label=label)
+        axes[1].step(commands[:, 0], commands[:, 1 + 7], where="post", label=label)
     axes[0].set_ylabel("arm joint 1 target (rad)")
     axes[1].set_ylabel("base vx command (m/s)")
     axes[1].set_xlabel("simulated time (s)")
