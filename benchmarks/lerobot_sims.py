@@ -30,6 +30,7 @@ import json
 import shutil
 import statistics
 import sys
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,8 +66,8 @@ class Sim:
     # Training steps per model where they differ from `MODELS`: a step's cost depends on the images
     # (DECOWAM's does not, it trains from latents), so equal training time takes other step counts.
     steps: dict[str, int] = field(default_factory=dict)
-    # Rewards at which the task's reward marks a stage (ALOHA's 1 touched, 2 lifted, 3 both arms, 4
-    # transferred), for the table's count of episodes whose maximum reward reached each.
+    # Rewards at which the task's reward marks a stage (ALOHA's 1 touched, 2 lifted, 3 touched by the
+    # other gripper, 4 transferred), for the table's count of episodes whose maximum reward reached each.
     reward_stages: tuple[float, ...] = ()
 
 
@@ -80,8 +81,8 @@ SIMS = {
                  steps={"act": 1750}),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
                  ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("mean", "decowam", "act"),
-                 # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.65 s, a DECOWAM step from
-                 # its cache 0.079 s (the cache built in 9 min): 27 and 30 min.
+                 # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.9 s, a DECOWAM step from
+                 # its cache 0.079 s (the cache built in 9 min): 29 and 30 min.
                  steps={"decowam": 16000, "act": 350}, reward_stages=(1, 2, 3, 4)),
 }  # fmt: skip
 # DECOWAM's policy fields; its latent cache is built with the same ones.
@@ -100,8 +101,6 @@ MODELS = {
                   "--policy.noise_scheduler_type=DDIM", "--policy.num_inference_steps=10", "--batch_size=8",
                   "--steps=2600"],
 }  # fmt: skip
-# Baselines that need no training, played by the scripted policy through `lerobot-eval`; their table rows.
-BASELINES = {"mean": "always the mean action"}
 SMOKE = {"demos": 2, "steps": 2, "episodes": 1}
 RESULTS = REPO / "benchmarks" / "results"  # each simulator's table rows, committed with the figures
 
@@ -162,6 +161,17 @@ def mean_action_plan(work: Path, data: Path, episodes: int) -> Path:
     return plan
 
 
+@dataclass(frozen=True)
+class Baseline:
+    """A baseline that needs no training, played by the scripted policy through `lerobot-eval`."""
+
+    row: str  # its name in the table
+    plan: Callable[[Path, Path, int], Path]  # (work, data, episodes) -> the scripted policy's plan file
+
+
+BASELINES = {"mean": Baseline("always the mean action", mean_action_plan)}
+
+
 def evaluate(work: Path, data: Path, sim: Sim, name: str, episodes: int, smoke: bool, chunk: int,
              env: dict | None = None) -> dict:  # fmt: skip
     """`name`'s `lerobot-eval` on `episodes` seeds from `EVAL_SEED`, as runs of `chunk` episodes each (a
@@ -183,7 +193,7 @@ def evaluate(work: Path, data: Path, sim: Sim, name: str, episodes: int, smoke: 
                              # package was never imported, so `gym_pusht/...` is not registered there.
                              "--eval.use_async_envs=false", f"--seed={EVAL_SEED + first}"]  # fmt: skip
                 if name in BASELINES:
-                    command = scripted_eval_command(part, *eval_args, plan=mean_action_plan(work, data, chunk))
+                    command = scripted_eval_command(part, *eval_args, plan=BASELINES[name].plan(work, data, chunk))
                 else:
                     command = [sys.executable, "-m", "lerobot.scripts.lerobot_eval",
                                f"--policy.path={checkpoint(work, name)}", "--policy.device=cpu", *eval_args,
@@ -212,7 +222,7 @@ def results_table(sim: Sim, results: dict[str, dict]) -> list[str]:
     for name, row in sorted(results.items(), key=lambda item: item[0] not in BASELINES):
         links = ", ".join(f"[{kind}]({FIGURES_LINK}/{video})" for kind, video in sorted(row["videos"].items()))
         trained = row["steps"] is not None
-        cells = [BASELINES.get(name, name), row["steps"] if trained else "",
+        cells = [BASELINES[name].row if name in BASELINES else name, row["steps"] if trained else "",
                  f"{row['train_s'] / 60:.0f}" if trained else "", row["n_episodes"], f"{row['pc_success']:.0f}",
                  f"{row['avg_max_reward']:.3f}"]  # fmt: skip
         if sim.reward_stages:
