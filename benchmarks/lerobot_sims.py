@@ -77,7 +77,8 @@ SIMS = {
     "pusht": Sim(["lerobot_decowam.sim.pusht_expert"], "local/pusht_expert",
                  ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20,
                  ("mean", "decowam", "diffusion"),
-                 # A Diffusion Policy step at 96x96 takes 0.62 s and an ACT step 0.94 s: 27 min each.
+                 # A Diffusion Policy step at 96x96 takes 0.62 s (27 min); ACT's took 0.94 s in a 40-step probe,
+                 # 0.79 s over the whole run (23 min).
                  steps={"act": 1750}),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
                  ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("mean", "decowam", "act"),
