@@ -65,9 +65,9 @@ bench: install
 		--perturbations '$(PERTURBATIONS)' $(BENCH_ARGS)
 
 # DECOWAM, ACT and Diffusion Policy on LeRobot's simulators from the same expert demonstrations:
-# `make bench-sims SIM=pusht` (the mean action, DECOWAM and Diffusion Policy) or `SIM=aloha` (ALOHA
-# transfer_cube: the mean action, DECOWAM and ACT); `SIM_MODELS=act` adds one model's row to a table;
-# `SMOKE=1` checks the pipeline in minutes.
+# `make bench-sims SIM=pusht` or `SIM=aloha` (ALOHA transfer_cube) trains and evaluates every model
+# beside the mean action; `SIM_MODELS=act` adds one model's row to a table; `SMOKE=1` checks the
+# pipeline in minutes.
 SIM ?= pusht
 SIM_MODELS ?=
 bench-sims: install

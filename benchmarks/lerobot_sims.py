@@ -1,6 +1,6 @@
 """DECOWAM, ACT and Diffusion Policy on LeRobot's PushT and ALOHA transfer_cube, from the same expert demonstrations.
 
-    python benchmarks/lerobot_sims.py --sim pusht|aloha [--models decowam,act,diffusion] [--demos 50]
+    python benchmarks/lerobot_sims.py --sim pusht|aloha [--models mean,decowam,act,diffusion] [--demos 50]
         [--episodes 50] [--eval-workers 1] [--eval-chunk N] [--work outputs/bench/SIM] [--smoke]
 
 1. records `--demos` successful expert demonstrations from seed 0 on (`sim.pusht_expert`, the
@@ -8,7 +8,7 @@
 2. trains every model with `lerobot-train` on them (DECOWAM from the dataset's latent cache, whose
    build time counts in its budget), with no dimension flags (widths and channel
    roles come from the dataset) and, like the legged benchmark, replanning every 8 actions, each for
-   the steps that fill about the same training time on that simulator (`Sim.steps`);
+   the steps that fill about the same training time on that simulator (`Sim.options`);
 3. evaluates each with `lerobot-eval` on `--episodes` seeds from 1000 on, which no demonstration
    uses, `--eval-workers` models side by side once every model is trained, each in runs of
    `--eval-chunk` episodes kept as they end (an ALOHA episode takes minutes on a CPU);
@@ -62,10 +62,10 @@ class Sim:
     repo_id: str
     eval_args: list[str]  # `lerobot-eval` env options
     smoke_steps: int  # episode length of a smoke evaluation
-    models: tuple[str, ...]  # the default `--models`: the mean action, DECOWAM and the peer its goal here names
-    # Training steps per model where they differ from `MODELS`: a step's cost depends on the images
-    # (DECOWAM's does not, it trains from latents), so equal training time takes other step counts.
-    steps: dict[str, int] = field(default_factory=dict)
+    # Per model, `lerobot-train` options that replace `MODELS`' options of the same name (or add to them)
+    # on this simulator: a step's cost depends on the images (DECOWAM's does not, it trains from
+    # latents), so equal training time takes other `--steps`, and larger images may need resizing.
+    options: dict[str, tuple[str, ...]] = field(default_factory=dict)
     # Rewards at which the task's reward marks a stage (ALOHA's 1 touched, 2 lifted, 3 touched by the
     # other gripper, 4 transferred), for the table's count of episodes whose maximum reward reached each.
     reward_stages: tuple[float, ...] = ()
@@ -76,15 +76,18 @@ SIMS = {
     # unless told, and the policies must see what they were trained on.
     "pusht": Sim(["lerobot_decowam.sim.pusht_expert"], "local/pusht_expert",
                  ["--env.type=pusht", "--env.observation_height=96", "--env.observation_width=96"], 20,
-                 ("mean", "decowam", "diffusion"),
                  # A Diffusion Policy step at 96x96 takes 0.62 s (27 min); ACT's took 0.94 s in a 40-step probe,
                  # 0.79 s over the whole run (23 min).
-                 steps={"act": 1750}),
+                 options={"act": ("--steps=1750",)}),
     "aloha": Sim(["lerobot_decowam.sim.aloha_expert", "--task", "transfer_cube"], "local/aloha_expert_transfer_cube",
-                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10, ("mean", "decowam", "act"),
+                 ["--env.type=aloha", "--env.task=AlohaTransferCube-v0"], 10,
                  # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.9 s, a DECOWAM step from
-                 # its cache 0.079 s (the cache built in 9 min): 29 and 30 min.
-                 steps={"decowam": 16000, "act": 350}, reward_stages=(1, 2, 3, 4)),
+                 # its cache 0.079 s (the cache built in 9 min): 29 and 30 min. Diffusion Policy sees each
+                 # frame resized to 120x160 and randomly cropped to 108x144, at 0.60 s per step in a 40-step
+                 # probe (3000 steps, 1.2 epochs; 1.27 s at 240x320 would leave 1400 steps, 0.6 epochs).
+                 options={"decowam": ("--steps=16000",), "act": ("--steps=350",),
+                          "diffusion": ("--steps=3000", "--policy.resize_shape=[120,160]", "--policy.crop_ratio=0.9")},
+                 reward_stages=(1, 2, 3, 4)),
 }  # fmt: skip
 # DECOWAM's policy fields; its latent cache is built with the same ones.
 DECOWAM_FIELDS = {"preset": "tiny", "n_action_steps": "8", "optimizer_lr": "3e-4", "action_horizon": "24"}
@@ -118,15 +121,18 @@ def record(work: Path, sim: Sim, demos: int) -> Path:
 
 
 def model_args(sim: Sim, name: str, smoke_steps: int | None = None) -> list[str]:
-    """`name`'s `lerobot-train` options on `sim`: `MODELS[name]` with its steps on `sim` (or `smoke_steps`)."""
-    steps = smoke_steps or sim.steps.get(name)
-    args = [a for a in MODELS[name] if steps is None or not a.startswith("--steps=")]
-    return args + ([] if steps is None else [f"--steps={steps}"])
+    """`name`'s `lerobot-train` options on `sim`: `MODELS[name]`, each replaced by `sim.options[name]`'s
+    option of the same name (the rest of those added), and `--steps` by `smoke_steps` when given."""
+    overrides = [*sim.options.get(name, ()), *([f"--steps={smoke_steps}"] if smoke_steps else [])]
+    args = {option.split("=", 1)[0]: option for option in MODELS[name]}
+    args.update((option.split("=", 1)[0], option) for option in overrides)
+    return list(args.values())
 
 
-def train(work: Path, data: Path, sim: Sim, name: str, smoke_steps: int | None) -> float:
-    """Train `name` (skipped when done) for `smoke_steps` or else its steps on `sim`; returns its training
-    time in seconds from LeRobot's step timers, DECOWAM's with its latent cache's build time."""
+def train(work: Path, data: Path, sim: Sim, name: str, smoke_steps: int | None) -> tuple[int, float]:
+    """Train `name` (skipped when done) for `smoke_steps` or else its steps on `sim`; returns the steps
+    trained and the training time in seconds from LeRobot's step timers, DECOWAM's with its latent
+    cache's build time."""
     log, log_freq = work / f"{name}.log", LOG_FREQ if smoke_steps is None else 1
     extra, layout, cache_seconds = [], None, 0.0
     if name == "decowam":
@@ -139,7 +145,7 @@ def train(work: Path, data: Path, sim: Sim, name: str, smoke_steps: int | None) 
              "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", "--save_freq=1000",
              f"--log_freq={log_freq}", *args, *extra, f"--output_dir={work / name}"], log, layout)  # fmt: skip
     steps = json.loads((checkpoint(work, name) / "train_config.json").read_text())["steps"]
-    return cache_seconds + step_seconds(log, steps)
+    return steps, cache_seconds + step_seconds(log, steps)
 
 
 def step_seconds(log: Path, steps: int) -> float:
@@ -235,9 +241,8 @@ def results_table(sim: Sim, results: dict[str, dict]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sim", choices=tuple(SIMS), required=True)
-    models_help = (f"comma-separated, of {', '.join([*BASELINES, *MODELS])}; default: the mean action, DECOWAM and "
-                   "the simulator's peer")  # fmt: skip
-    parser.add_argument("--models", default=None, help=models_help)
+    every_model = ",".join([*BASELINES, *MODELS])
+    parser.add_argument("--models", default=every_model, help=f"comma-separated, of {every_model} (the default)")
     parser.add_argument("--demos", type=int, default=50, help="expert demonstrations to record")
     parser.add_argument("--episodes", type=int, default=50, help="evaluation episodes per model")
     parser.add_argument("--eval-workers", type=int, default=1, metavar="N", help="models evaluated side by side")
@@ -249,7 +254,7 @@ def main() -> None:
     parser.add_argument("--smoke", action="store_true", help="a minutes-long check of the whole pipeline")
     args = parser.parse_args()
     sim = SIMS[args.sim]
-    names = args.models.split(",") if args.models else list(sim.models)
+    names = args.models.split(",")
     if unknown := sorted(set(names) - set(MODELS) - set(BASELINES)):
         parser.error(f"unknown models {unknown}; expected some of {[*BASELINES, *MODELS]}")
     if args.eval_workers < 1:
@@ -263,7 +268,7 @@ def main() -> None:
     saved = args.work / "results.json" if args.smoke else RESULTS / f"lerobot_sims_{args.sim}.json"
     saved.parent.mkdir(exist_ok=True)
     results: dict[str, dict] = json.loads(saved.read_text()) if saved.is_file() else {}
-    train_s = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None)
+    trained = {name: train(args.work, data, sim, name, SMOKE["steps"] if args.smoke else None)
                for name in names if name not in BASELINES}  # fmt: skip
     env = PARALLEL_EVAL_ENV if args.eval_workers > 1 else None
     with ThreadPoolExecutor(max_workers=args.eval_workers) as pool:
@@ -273,11 +278,10 @@ def main() -> None:
         for name, job in jobs.items():
             info = job.result()
             overall = info["overall"]
-            config = checkpoint(args.work, name) / "train_config.json"
-            steps = None if name in BASELINES else json.loads(config.read_text())["steps"]
+            steps, train_s = trained.get(name, (None, 0.0))
             # A smoke run publishes no videos into the figures BENCHMARKS.md links.
             videos = {} if args.smoke else example_videos(args.work, name, args.sim)
-            results[name] = {"steps": steps, "train_s": train_s.get(name, 0.0),
+            results[name] = {"steps": steps, "train_s": train_s,
                              "pc_success": overall["pc_success"], "avg_max_reward": overall["avg_max_reward"],
                              "n_episodes": overall["n_episodes"], "stage_counts": stage_counts(info, sim.reward_stages),
                              "videos": {kind: path.name for kind, path in videos.items()}}  # fmt: skip

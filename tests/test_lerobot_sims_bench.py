@@ -45,15 +45,21 @@ def test_pusht_smoke_trains_and_evaluates_decowam_from_its_cache_beside_diffusio
     assert config["num_workers"] == 1
 
 
-def test_a_model_trains_for_its_steps_on_the_simulator_and_smoke_steps_override_them():
+def test_a_model_takes_its_options_on_the_simulator_and_smoke_steps_override_its_steps():
     bench = load_script(SCRIPT, "lerobot_sims_bench")
-    sim = bench.Sim(["expert"], "local/x", [], 10, ("decowam", "act"), steps={"act": 123})
+    options = {"act": ("--steps=123",), "diffusion": ("--policy.resize_shape=[120,160]", "--policy.horizon=32")}
+    sim = bench.Sim(["expert"], "local/x", [], 10, options=options)
     steps = [a for a in bench.model_args(sim, "act") if a.startswith("--steps=")]
     assert steps == ["--steps=123"]
     assert [a for a in bench.model_args(sim, "act", 2) if a.startswith("--steps=")] == ["--steps=2"]
-    # A model the simulator leaves alone keeps its default, and every other option stays.
-    assert bench.model_args(sim, "diffusion") == bench.MODELS["diffusion"]
+    # An option of the same name is replaced in place, a new one added, and every other option stays.
     assert set(bench.model_args(sim, "act")) - set(bench.MODELS["act"]) == {"--steps=123"}
+    diffusion = bench.model_args(sim, "diffusion")
+    assert len(diffusion) == len(bench.MODELS["diffusion"]) + 1
+    assert "--policy.horizon=32" in diffusion and "--policy.horizon=16" not in diffusion
+    assert set(diffusion) - set(bench.MODELS["diffusion"]) == set(options["diffusion"])
+    # A model the simulator leaves alone keeps its defaults.
+    assert bench.model_args(sim, "decowam") == bench.MODELS["decowam"]
 
 
 def eval_part(successes, max_rewards, videos, eval_s):
@@ -86,7 +92,7 @@ def test_the_table_counts_the_episodes_reaching_each_reward_stage_and_links_each
     assert bench.stage_counts(info, ()) == []
     row = {"steps": 10, "train_s": 600.0, "pc_success": 100 / 3, "avg_max_reward": 2.0, "n_episodes": 3,
            "stage_counts": [2, 2, 1, 1], "videos": {"success": "aloha_m_success.mp4"}}  # fmt: skip
-    staged = bench.Sim(["expert"], "local/x", [], 10, ("decowam",), reward_stages=(1, 2, 3, 4))
+    staged = bench.Sim(["expert"], "local/x", [], 10, reward_stages=(1, 2, 3, 4))
     head, _, line = bench.results_table(staged, {"m": row})
     assert head.split("|")[-3].strip() == "episodes reaching reward 1/2/3/4"
     assert line == ("| m | 10 | 10 | 3 | 33 | 2.000 | 2/2/1/1 | "
@@ -96,7 +102,7 @@ def test_the_table_counts_the_episodes_reaching_each_reward_stage_and_links_each
     lines = bench.results_table(staged, {"m": row, "mean": baseline})
     assert lines[2] == "| always the mean action |  |  | 3 | 33 | 2.000 | 2/2/1/1 |  |" and lines[3] == line
     # Without stages (PushT's reward is the goal's coverage) the column is left out.
-    unstaged = bench.Sim(["expert"], "local/x", [], 10, ("decowam",))
+    unstaged = bench.Sim(["expert"], "local/x", [], 10)
     assert len(bench.results_table(unstaged, {"m": row})[2].split("|")) == len(line.split("|")) - 1
 
 
