@@ -84,7 +84,8 @@ SIMS = {
                  # On the 2-core CPU of BENCHMARKS.md an ACT step at 480x640 takes 4.9 s, a DECOWAM step from
                  # its cache 0.079 s (the cache built in 9 min): 29 and 30 min. Diffusion Policy sees each
                  # frame resized to 120x160 and randomly cropped to 108x144, at 0.60 s per step in a 40-step
-                 # probe (3000 steps, 1.2 epochs; 1.27 s at 240x320 would leave 1400 steps, 0.6 epochs).
+                 # probe and over the run (3000 steps, 1.2 epochs, 30 min; 1.27 s at 240x320 would leave
+                 # 1400 steps, 0.6 epochs).
                  options={"decowam": ("--steps=16000",), "act": ("--steps=350",),
                           "diffusion": ("--steps=3000", "--policy.resize_shape=[120,160]", "--policy.crop_ratio=0.9")},
                  reward_stages=(1, 2, 3, 4)),
