@@ -2,7 +2,7 @@
 
     python benchmarks/realtime_chunking.py --checkpoint CKPT [--task PickPlaceNear-v0] [--seeds 10]
         [--latencies measured,1.3] [--time-scale 0.25] [--seconds 20] [--work outputs/bench/rtc] [--workers 1]
-        [--guide-beyond-delay N] [--guidance-weight W]
+        [--guide-beyond-delay N] [--guidance-weight W] [--lerobot-queue]
 
 Every run is LeRobot's `lerobot-rollout` on `--robot.type=armdog_sim` in real time, one process per
 seed (seeds from 1000, which no demonstration uses), with the checkpoint's chunks taking exactly
@@ -22,7 +22,9 @@ it), or earlier where the latency would otherwise empty the queue first (at most
 chunk), and RTC blends over two thirds of the chunk (32 of 48), or with `--guide-beyond-delay N`
 over the actions the delay consumes and N more, so that the executed ones follow the new chunk, and
 with `--guidance-weight W` holds each chunk to the previous one at most with LeRobot's
-`max_guidance_weight` W instead of its 10. Writes
+`max_guidance_weight` W instead of its 10. Each new chunk skips the actions the robot executed while
+it was computed (DECOWAM's rule, `lerobot_decowam/rtc_queue.py`); `--lerobot-queue` measures LeRobot
+0.6.1's own, which skips `ceil(latency x fps)` of them, also from the first chunk. Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
@@ -96,25 +98,29 @@ def _is_number(text: str) -> bool:
 
 
 @dataclass(frozen=True)
-class Guidance:
-    """How RTC is guided, where it differs from the defaults: `beyond_delay`, the actions past the delay
-    guided (default two thirds of the chunk), and `max_weight`, LeRobot's `max_guidance_weight` (default
-    its 10) for the `rtc` mode."""
+class AsyncOptions:
+    """How the asynchronous modes run, where they differ from the defaults: `beyond_delay`, the
+    actions past the delay RTC guides (default two thirds of the chunk), `max_weight`, LeRobot's
+    `max_guidance_weight` for the `rtc` mode (default its 10), and `lerobot_queue`, LeRobot 0.6.1's
+    own rule for the actions each new chunk skips (`ceil(latency x fps)`, also from the first chunk)
+    instead of DECOWAM's (those the robot executed meanwhile, `lerobot_decowam/rtc_queue.py`)."""
 
     beyond_delay: int | None = None
     max_weight: float | None = None
+    lerobot_queue: bool = False
 
     def suffix(self, mode: str) -> str:
-        """The folder suffix of `mode`'s episodes under this guidance, so that no variant reuses another's."""
+        """The folder suffix of `mode`'s episodes under these options, so that no variant reuses another's."""
         beyond = "" if mode == "sync" or self.beyond_delay is None else f"_beyond{self.beyond_delay}"
         weight = "" if mode != "rtc" or self.max_weight is None else f"_weight{self.max_weight:g}"
-        return beyond + weight
+        queue = "_lerobotqueue" if mode != "sync" and self.lerobot_queue else ""
+        return beyond + weight + queue
 
 
-def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, guidance: Guidance = Guidance()) -> list[str]:
+def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, options: AsyncOptions = AsyncOptions()) -> list[str]:
     """`lerobot-rollout` flags of `mode` for the checkpoint's chunk (`action_horizon`,
     `n_action_steps`) at `latency` simulated seconds per chunk; RTC guides two thirds of the chunk,
-    or with `guidance.beyond_delay` the actions the delay consumes and that many more."""
+    or with `options.beyond_delay` the actions the delay consumes and that many more."""
     if mode == "sync":
         return ["--inference.type=sync"]
     path = checkpoint / "config.json"
@@ -131,16 +137,17 @@ def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, guidance: Guid
     # queue runs dry first and the robot waits, as in synchronous execution.
     delay = math.ceil(latency * POLICY_HZ)
     threshold = min(horizon, max(horizon - steps, delay + 1))
-    beyond = guidance.beyond_delay
+    beyond = options.beyond_delay
     guided = round(2 * horizon / 3) if beyond is None else min(horizon, delay + beyond)
     flags = [
         "--inference.type=rtc",
         f"--inference.queue_threshold={threshold}",
         f"--inference.rtc.execution_horizon={guided}",
+        *(["--policy.rtc_skip_executed_only=false"] if options.lerobot_queue else []),
     ]
     if mode == "naive":
         return [*flags, "--inference.rtc.max_guidance_weight=1e-9"]
-    weight = [] if guidance.max_weight is None else [f"--inference.rtc.max_guidance_weight={guidance.max_weight:g}"]
+    weight = [] if options.max_weight is None else [f"--inference.rtc.max_guidance_weight={options.max_weight:g}"]
     return flags + weight
 
 
@@ -175,7 +182,7 @@ def rollout(checkpoint: Path, args: argparse.Namespace, mode: str, latency: floa
             f"--robot.seed={seed}", f"--robot.time_scale={scale}", f"--robot.episode_records={out}",
             f"--fps={POLICY_HZ * scale}", f"--duration={args.seconds / scale}", "--play_sounds=false",
             "--return_to_initial_position=false", "--task=pick up the red cube and put it on the green disk",
-            *mode_flags(checkpoint, mode, latency, args.guidance),
+            *mode_flags(checkpoint, mode, latency, args.options),
         ]  # fmt: skip
         out.mkdir(parents=True, exist_ok=True)
         with (out / f"seed_{seed:06d}.log").open("w") as log:
@@ -231,12 +238,12 @@ def summarize(episodes: list[dict]) -> dict:
     }
 
 
-def mode_folder(work: Path, mode: str, latency_key: str, guidance: Guidance = Guidance()) -> Path:
-    """Where the episodes of `mode` at `latency_key` (`0.65`) go under `guidance`."""
-    return work / f"{mode}_{latency_key}{guidance.suffix(mode)}"
+def mode_folder(work: Path, mode: str, latency_key: str, options: AsyncOptions = AsyncOptions()) -> Path:
+    """Where the episodes of `mode` at `latency_key` (`0.65`) go under `options`."""
+    return work / f"{mode}_{latency_key}{options.suffix(mode)}"
 
 
-def plot(work: Path, latency_key: str, seed: int, guidance: Guidance = Guidance()) -> Path:
+def plot(work: Path, latency_key: str, seed: int, options: AsyncOptions = AsyncOptions()) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -244,12 +251,12 @@ def plot(work: Path, latency_key: str, seed: int, guidance: Guidance = Guidance(
 
     figure, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for mode in MODES:
-        path = mode_folder(work, mode, latency_key, guidance) / f"seed_{seed:06d}.json"
+        path = mode_folder(work, mode, latency_key, options) / f"seed_{seed:06d}.json"
         if not path.is_file():
             continue  # a mode not run at this latency
         record = json.loads(path.read_text())
         commands = np.asarray(record["commands"])
-        label = mode + guidance.suffix(mode)
+        label = mode + options.suffix(mode)
         axes[0].step(commands[:, 0], commands[:, 1 + 1], where="post", label=label)
         axes[1].step(commands[:, 0], commands[:, 1 + 7], where="post", label=label)
     axes[0].set_ylabel("arm joint 1 target (rad)")
@@ -301,12 +308,16 @@ def main() -> None:
         "--guidance-weight", type=float, default=None, metavar="W",
         help="RTC's `max_guidance_weight`, how hard a chunk is held to the previous one (default: LeRobot's 10)",
     )  # fmt: skip
+    parser.add_argument(
+        "--lerobot-queue", action="store_true",
+        help="LeRobot's own rule for the actions each new chunk skips (ceil(latency x fps)) instead of DECOWAM's",
+    )  # fmt: skip
     args = parser.parse_args()
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}.")
     if args.guidance_weight is not None and args.guidance_weight <= 0:
         parser.error(f"--guidance-weight must be positive, got {args.guidance_weight}.")
-    args.guidance = Guidance(args.guide_beyond_delay, args.guidance_weight)
+    args.options = AsyncOptions(args.guide_beyond_delay, args.guidance_weight, args.lerobot_queue)
     args.work.mkdir(parents=True, exist_ok=True)
     plan = latency_modes(args.latencies)
     for _, modes in plan:  # a checkpoint that cannot run a planned mode stops here, before any rollout
@@ -320,12 +331,12 @@ def main() -> None:
         label = f"{latency:.2f}" + (" (measured)" if key == "measured" else "")
         results.setdefault(label, {})
         for mode in modes:
-            out = mode_folder(args.work, mode, f"{latency:.2f}", args.guidance)
+            out = mode_folder(args.work, mode, f"{latency:.2f}", args.options)
             episodes = [episode_measures(record) for record in rollouts(args.checkpoint, args, mode, latency, out)]
-            name = mode + args.guidance.suffix(mode)  # `rtc_weight1`: the table names a variant's rows
+            name = mode + args.options.suffix(mode)  # `rtc_weight1`: the table names a variant's rows
             results[label][name] = summarize(episodes)
             print(label, name, json.dumps(results[label][name]), flush=True)
-    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.guidance)
+    figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.options)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
     lines = table(results)

@@ -141,6 +141,9 @@ class DecowamConfig(FastWAMConfig):
     # Real-time chunking (`lerobot-rollout --inference.type=rtc` sets it): each new chunk is guided
     # toward the previous chunk's actions that are still executing (`action_guidance.py`).
     rtc_config: RTCConfig | None = None
+    # With RTC, each new chunk skips only the actions the robot executed while it was computed, none
+    # for the first chunk of an episode; False keeps LeRobot 0.6.1's `ceil(latency x fps)` (`rtc_queue.py`).
+    rtc_skip_executed_only: bool = True
     # Compile each denoising step of the action sampler with `torch.compile` (at the first chunk).
     compile_sampler: bool = False
     compile_backend: str = "inductor"

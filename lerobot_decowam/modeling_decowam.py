@@ -33,6 +33,7 @@ from .evaluation.imagined_video import imagined_timeline, video_frames
 from .hashing import file_sha256
 from .language import EMBEDDINGS_FILE, EMBEDDINGS_INFO, PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
+from .rtc_queue import lerobot_skips_by_latency, skip_executed_actions_only
 from .world_model import DecowamWorldModel
 
 logger = logging.getLogger(__name__)
@@ -283,9 +284,15 @@ class DecowamPolicy(FastWAMPolicy):
         return True
 
     def init_rtc_processor(self) -> None:
-        """Build the RTC processor from `config.rtc_config` (`lerobot-rollout` sets it, then calls this)."""
+        """Build the RTC processor from `config.rtc_config` (`lerobot-rollout` sets it, then calls this),
+        and set which actions LeRobot's queue skips from each new chunk (`rtc_queue.py`)."""
         rtc = self.config.rtc_config
         self.rtc_processor = RTCProcessor(rtc) if rtc is not None and rtc.enabled else None
+        if self.rtc_processor is not None:
+            if self.config.rtc_skip_executed_only:
+                skip_executed_actions_only()
+            else:
+                lerobot_skips_by_latency()
 
     def _chunk_guidance(
         self, prev_chunk_left_over: Tensor | None, inference_delay: int | None, execution_horizon: int | None

@@ -44,14 +44,14 @@ def test_the_next_chunk_starts_as_lerobot_eval_replans_or_before_the_latency_emp
 @pytest.mark.parametrize(("latency", "beyond", "guided"), [(0.65, 2, 12), (0.18, 2, 5), (1.3, 8, 24), (0.0, 4, 4)])
 def test_rtc_can_guide_only_the_delay_and_a_few_actions_beyond_it(bench, tmp_path, latency, beyond, guided):
     checkpoint = saved(tmp_path, action_horizon=24, n_action_steps=8)
-    rtc = bench.mode_flags(checkpoint, "rtc", latency, bench.Guidance(beyond_delay=beyond))
+    rtc = bench.mode_flags(checkpoint, "rtc", latency, bench.AsyncOptions(beyond_delay=beyond))
     assert f"--inference.rtc.execution_horizon={guided}" in rtc  # ceil(latency x 15) + beyond, at most the chunk
     assert rtc[:2] == bench.mode_flags(checkpoint, "rtc", latency)[:2]  # when the next chunk starts is unchanged
 
 
 def test_rtc_held_more_loosely_to_the_previous_chunk_changes_only_the_rtc_mode(bench, tmp_path):
     checkpoint = saved(tmp_path, action_horizon=24, n_action_steps=8)
-    loose = bench.Guidance(max_weight=2.0)
+    loose = bench.AsyncOptions(max_weight=2.0)
     rtc = bench.mode_flags(checkpoint, "rtc", 0.65, loose)
     assert rtc == [*bench.mode_flags(checkpoint, "rtc", 0.65), "--inference.rtc.max_guidance_weight=2"]
     # Naive switching stays unguided and synchronous execution unchanged.
@@ -59,17 +59,31 @@ def test_rtc_held_more_loosely_to_the_previous_chunk_changes_only_the_rtc_mode(b
     assert bench.mode_flags(checkpoint, "sync", 0.65, loose) == ["--inference.type=sync"]
 
 
+def test_lerobot_queue_rule_applies_to_both_asynchronous_modes_and_keeps_their_episodes_apart(bench, tmp_path):
+    checkpoint = saved(tmp_path, action_horizon=24, n_action_steps=8)
+    lerobot = bench.AsyncOptions(lerobot_queue=True)
+    for mode in ("naive", "rtc"):
+        flags = bench.mode_flags(checkpoint, mode, 0.65, lerobot)
+        assert "--policy.rtc_skip_executed_only=false" in flags
+        assert sorted(flags) == sorted(
+            [*bench.mode_flags(checkpoint, mode, 0.65), "--policy.rtc_skip_executed_only=false"]
+        )
+        assert bench.mode_folder(tmp_path, mode, "0.65", lerobot) == tmp_path / f"{mode}_0.65_lerobotqueue"
+    assert bench.mode_flags(checkpoint, "sync", 0.65, lerobot) == ["--inference.type=sync"]
+    assert bench.mode_folder(tmp_path, "sync", "0.65", lerobot) == tmp_path / "sync_0.65"
+
+
 def test_each_guidance_variant_keeps_its_episodes_apart_from_the_default_guidance(bench, tmp_path):
-    beyond2, weight2 = bench.Guidance(beyond_delay=2), bench.Guidance(max_weight=2.0)
+    beyond2, weight2 = bench.AsyncOptions(beyond_delay=2), bench.AsyncOptions(max_weight=2.0)
     assert bench.mode_folder(tmp_path, "rtc", "0.65") == tmp_path / "rtc_0.65"
     assert bench.mode_folder(tmp_path, "rtc", "0.65", beyond2) == tmp_path / "rtc_0.65_beyond2"
-    beyond0 = bench.Guidance(beyond_delay=0)
+    beyond0 = bench.AsyncOptions(beyond_delay=0)
     assert bench.mode_folder(tmp_path, "naive", "0.18", beyond0) == tmp_path / "naive_0.18_beyond0"
     assert bench.mode_folder(tmp_path, "sync", "0.65", beyond2) == tmp_path / "sync_0.65"  # unguided either way
     assert bench.mode_folder(tmp_path, "rtc", "0.65", weight2) == tmp_path / "rtc_0.65_weight2"
     # Naive switching has no guidance weight to vary: its episodes are the default's.
     assert bench.mode_folder(tmp_path, "naive", "0.65", weight2) == tmp_path / "naive_0.65"
-    both = bench.Guidance(beyond_delay=2, max_weight=0.5)
+    both = bench.AsyncOptions(beyond_delay=2, max_weight=0.5)
     assert bench.mode_folder(tmp_path, "rtc", "0.65", both) == tmp_path / "rtc_0.65_beyond2_weight0.5"
 
 

@@ -395,6 +395,9 @@ def test_lerobot_rollout_drives_the_simulated_robot_with_real_time_chunking(trai
         "--inference.rtc.execution_horizon=8", f"--task={interface.INSTRUCTION}",
     )  # fmt: skip
     assert "RTC inference thread started" in log and "RTC inference error" not in log
+    # DECOWAM's queue rule: each chunk skips the actions executed meanwhile, which LeRobot's rounded-up
+    # latency would disagree with (and warn about) at most boundaries.
+    assert "skips the actions the robot executed" in log and "Indexes diff is not equal" not in log
     record = json.loads((records / "seed_000011.json").read_text())
     assert record["variant"] == "short" and record["time_scale"] == 0.5 and record["simulated_s"] > 0
     commands = np.array(record["commands"])
