@@ -2,7 +2,7 @@
 
     python benchmarks/realtime_chunking.py --checkpoint CKPT [--task PickPlaceNear-v0] [--seeds 10]
         [--latencies measured,1.3] [--time-scale 0.25] [--seconds 20] [--work outputs/bench/rtc] [--workers 1]
-        [--guide-beyond-delay N] [--guidance-weight W] [--lerobot-queue]
+        [--guide-beyond-delay N] [--guidance-weight W] [--lerobot-queue] [--rtc-unguided-channels C,C]
 
 Every run is LeRobot's `lerobot-rollout` on `--robot.type=armdog_sim` in real time, one process per
 seed (seeds from 1000, which no demonstration uses), with the checkpoint's chunks taking exactly
@@ -24,7 +24,8 @@ over the actions the delay consumes and N more, so that the executed ones follow
 with `--guidance-weight W` holds each chunk to the previous one at most with LeRobot's
 `max_guidance_weight` W instead of its 10. Each new chunk skips the actions the robot executed while
 it was computed (DECOWAM's rule, `lerobot_decowam/rtc_queue.py`); `--lerobot-queue` measures LeRobot
-0.6.1's own, which skips `ceil(latency x fps)` of them, also from the first chunk. Writes
+0.6.1's own, which skips `ceil(latency x fps)` of them, also from the first chunk;
+`--rtc-unguided-channels 7,8,9` leaves those action channels unguided by RTC. Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
 of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
@@ -103,18 +104,21 @@ class AsyncOptions:
     actions past the delay RTC guides (default two thirds of the chunk), `max_weight`, LeRobot's
     `max_guidance_weight` for the `rtc` mode (default its 10), and `lerobot_queue`, LeRobot 0.6.1's
     own rule for the actions each new chunk skips (`ceil(latency x fps)`, also from the first chunk)
-    instead of DECOWAM's (those the robot executed meanwhile, `lerobot_decowam/rtc_queue.py`)."""
+    instead of DECOWAM's (those the robot executed meanwhile, `lerobot_decowam/rtc_queue.py`), and
+    `unguided`, the action channels the `rtc` mode leaves unguided (`rtc_unguided_channels`)."""
 
     beyond_delay: int | None = None
     max_weight: float | None = None
     lerobot_queue: bool = False
+    unguided: tuple[int, ...] = ()
 
     def suffix(self, mode: str) -> str:
         """The folder suffix of `mode`'s episodes under these options, so that no variant reuses another's."""
         beyond = "" if mode == "sync" or self.beyond_delay is None else f"_beyond{self.beyond_delay}"
         weight = "" if mode != "rtc" or self.max_weight is None else f"_weight{self.max_weight:g}"
         queue = "_lerobotqueue" if mode != "sync" and self.lerobot_queue else ""
-        return beyond + weight + queue
+        unguided = "" if mode != "rtc" or not self.unguided else "_unguided" + "x".join(map(str, self.unguided))
+        return beyond + weight + queue + unguided
 
 
 def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, options: AsyncOptions = AsyncOptions()) -> list[str]:
@@ -148,7 +152,8 @@ def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, options: Async
     if mode == "naive":
         return [*flags, "--inference.rtc.max_guidance_weight=1e-9"]
     weight = [] if options.max_weight is None else [f"--inference.rtc.max_guidance_weight={options.max_weight:g}"]
-    return flags + weight
+    unguided = [f"--policy.rtc_unguided_channels=[{','.join(map(str, options.unguided))}]"] if options.unguided else []
+    return flags + weight + unguided
 
 
 def measured_latency(checkpoint: Path) -> float:
@@ -286,6 +291,14 @@ def table(results: dict) -> list[str]:
     return lines
 
 
+def _channels(text: str) -> tuple[int, ...]:
+    """`7,8,9` as channel indices, for `--rtc-unguided-channels`."""
+    try:
+        return tuple(int(item) for item in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected action channels such as 7,8,9, got {text!r}") from None
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--checkpoint", type=Path, required=True, help="a DECOWAM `pretrained_model` folder")
@@ -312,12 +325,18 @@ def main() -> None:
         "--lerobot-queue", action="store_true",
         help="LeRobot's own rule for the actions each new chunk skips (ceil(latency x fps)) instead of DECOWAM's",
     )  # fmt: skip
+    parser.add_argument(
+        "--rtc-unguided-channels", type=_channels, default=(), metavar="C,C",
+        help="action channels RTC leaves to the policy, e.g. 7,8,9 (ARMDOG's base velocity)",
+    )  # fmt: skip
     args = parser.parse_args()
     if args.workers < 1:
         parser.error(f"--workers must be at least 1, got {args.workers}.")
     if args.guidance_weight is not None and args.guidance_weight <= 0:
         parser.error(f"--guidance-weight must be positive, got {args.guidance_weight}.")
-    args.options = AsyncOptions(args.guide_beyond_delay, args.guidance_weight, args.lerobot_queue)
+    args.options = AsyncOptions(
+        args.guide_beyond_delay, args.guidance_weight, args.lerobot_queue, args.rtc_unguided_channels
+    )
     args.work.mkdir(parents=True, exist_ok=True)
     plan = latency_modes(args.latencies)
     for _, modes in plan:  # a checkpoint that cannot run a planned mode stops here, before any rollout

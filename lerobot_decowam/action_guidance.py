@@ -30,9 +30,10 @@ class ChunkGuidance:
 
     `prefix` is `[B, T, A']` or `[T, A']` with `T <= K` and `A' <= A`, in the policy's
     normalized action units (what `predict_action_chunk` returned); steps past `T` and
-    channels past `A'` are not guided. `inference_delay` actions of the prefix run while
-    the chunk is computed; `execution_horizon` (at most the prefix's unpadded length) is where
-    the guidance weight reaches 0, the processor's configured horizon when `None`.
+    channels past `A'` are not guided, nor are `unguided_channels` (their velocity stays the
+    model's). `inference_delay` actions of the prefix run while the chunk is computed;
+    `execution_horizon` (at most the prefix's unpadded length) is where the guidance weight
+    reaches 0, the processor's configured horizon when `None`.
 
     `lerobot-rollout`'s RTC engine pads a leftover shorter than its execution horizon with zero
     rows to that horizon, and LeRobot's processor, which ends the horizon at the leftover's end,
@@ -45,6 +46,7 @@ class ChunkGuidance:
     prefix: torch.Tensor
     inference_delay: int
     execution_horizon: int | None = None
+    unguided_channels: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         if self.prefix.ndim == 2:
@@ -68,14 +70,20 @@ class ChunkGuidance:
                 f"`prev_chunk_left_over` {tuple(self.prefix.shape)} does not fit a chunk of {tuple(actions.shape)}: "
                 f"expected at most {horizon} steps of at most {width} channels, for 1 or {batch} samples."
             )
+        unguided = list(self.unguided_channels)
+        if any(channel >= width for channel in unguided):
+            raise ValueError(f"`rtc_unguided_channels` {unguided} must be below the chunk's {width} action channels.")
         # Pad here rather than in the processor, in the chunk's dtype, and in float32 for the guidance
         # itself: the processor pads with float32 zeros and differentiates through its error term.
         prefix = torch.zeros((batch, horizon, width), dtype=torch.float32, device=actions.device)
         prefix[:, :steps, :channels] = self.prefix.to(device=actions.device, dtype=torch.float32)
 
+        own: list[torch.Tensor] = []  # the model's velocity, which the processor computes once
+
         def model_velocity(x: torch.Tensor) -> torch.Tensor:
             with torch.no_grad():  # the processor's correction needs no gradient through the model
-                return velocity(x.to(actions.dtype)).float()
+                own.append(velocity(x.to(actions.dtype)).float())
+            return own[-1]
 
         guided = self.processor.denoise_step(
             x_t=actions.float(),
@@ -85,6 +93,8 @@ class ChunkGuidance:
             original_denoise_step_partial=model_velocity,
             execution_horizon=self.execution_horizon,
         )
+        if unguided:  # the correction is per channel, so restoring the model's velocity undoes it there alone
+            guided[..., unguided] = own[-1][..., unguided]
         return guided.to(actions.dtype)
 
 

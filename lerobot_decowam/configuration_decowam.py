@@ -144,6 +144,10 @@ class DecowamConfig(FastWAMConfig):
     # With RTC, each new chunk skips only the actions the robot executed while it was computed, none
     # for the first chunk of an episode; False keeps LeRobot 0.6.1's `ceil(latency x fps)` (`rtc_queue.py`).
     rtc_skip_executed_only: bool = True
+    # Action channels RTC leaves to the policy, unguided: each new chunk plans them afresh, e.g.
+    # ARMDOG's base velocity [7, 8, 9], which a policy with `hidden_state_indices` does not observe
+    # and which guidance would otherwise carry from chunk to chunk.
+    rtc_unguided_channels: list[int] = field(default_factory=list)
     # Compile each denoising step of the action sampler with `torch.compile` (at the first chunk).
     compile_sampler: bool = False
     compile_backend: str = "inductor"
@@ -230,6 +234,10 @@ class DecowamConfig(FastWAMConfig):
         self.arm_indices = [int(i) for i in self.arm_indices]
         self.base_indices = [int(i) for i in self.base_indices]
         self.hidden_state_indices = [int(i) for i in self.hidden_state_indices]
+        self.rtc_unguided_channels = [int(i) for i in self.rtc_unguided_channels]
+        unguided = self.rtc_unguided_channels
+        if any(i < 0 for i in unguided) or len(set(unguided)) != len(unguided):
+            raise ValueError(f"`rtc_unguided_channels` {unguided} must be distinct action channels >= 0.")
         self._validate_schedule()
         if self.text_embeddings_path is not None:
             # Precomputed contexts replace the text encoder, which is then not loaded at all.

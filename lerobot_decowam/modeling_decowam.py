@@ -299,7 +299,13 @@ class DecowamPolicy(FastWAMPolicy):
     ) -> ChunkGuidance | None:
         if prev_chunk_left_over is None or self.rtc_processor is None:
             return None  # the first chunk, or RTC off: nothing to continue
-        return ChunkGuidance(self.rtc_processor, prev_chunk_left_over, inference_delay or 0, execution_horizon)
+        return ChunkGuidance(
+            self.rtc_processor,
+            prev_chunk_left_over,
+            inference_delay or 0,
+            execution_horizon,
+            tuple(self.config.rtc_unguided_channels),
+        )
 
     # ---- inference ----------------------------------------------------------------------------
 

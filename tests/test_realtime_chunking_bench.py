@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import re
 from pathlib import Path
 
@@ -71,6 +72,19 @@ def test_lerobot_queue_rule_applies_to_both_asynchronous_modes_and_keeps_their_e
         assert bench.mode_folder(tmp_path, mode, "0.65", lerobot) == tmp_path / f"{mode}_0.65_lerobotqueue"
     assert bench.mode_flags(checkpoint, "sync", 0.65, lerobot) == ["--inference.type=sync"]
     assert bench.mode_folder(tmp_path, "sync", "0.65", lerobot) == tmp_path / "sync_0.65"
+
+
+def test_channels_left_unguided_change_only_the_rtc_mode_and_keep_its_episodes_apart(bench, tmp_path):
+    checkpoint = saved(tmp_path, action_horizon=24, n_action_steps=8)
+    base = bench.AsyncOptions(unguided=(7, 8, 9))
+    rtc = bench.mode_flags(checkpoint, "rtc", 0.65, base)
+    assert rtc == [*bench.mode_flags(checkpoint, "rtc", 0.65), "--policy.rtc_unguided_channels=[7,8,9]"]
+    assert bench.mode_flags(checkpoint, "naive", 0.65, base) == bench.mode_flags(checkpoint, "naive", 0.65)
+    assert bench.mode_folder(tmp_path, "rtc", "0.65", base) == tmp_path / "rtc_0.65_unguided7x8x9"
+    assert bench.mode_folder(tmp_path, "naive", "0.65", base) == tmp_path / "naive_0.65"
+    assert bench._channels("7,8,9") == (7, 8, 9)
+    with pytest.raises(argparse.ArgumentTypeError, match="expected action channels such as 7,8,9, got 'base'"):
+        bench._channels("base")
 
 
 def test_each_guidance_variant_keeps_its_episodes_apart_from_the_default_guidance(bench, tmp_path):

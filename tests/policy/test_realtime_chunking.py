@@ -9,6 +9,7 @@ from lerobot.policies.rtc.modeling_rtc import RTCProcessor
 from lerobot.rollout.inference.rtc import _normalize_prev_actions_length, supports_rtc_inference
 
 from lerobot_decowam.action_guidance import ChunkGuidance
+from lerobot_decowam.configuration_decowam import DecowamConfigError
 from lerobot_decowam.modeling_decowam import DecowamPolicy
 
 from .conftest import live_batch, perturb_paths, tiny_config
@@ -105,6 +106,37 @@ def test_a_previous_chunk_that_does_not_fit_is_one_sentence(stage1_dir, prefix, 
     policy = _policy(stage1_dir, rtc_config=RTCConfig(execution_horizon=HORIZON))
     with pytest.raises(ValueError, match=message):
         policy.predict_action_chunk(live_batch(batch=1), inference_delay=delay, prev_chunk_left_over=prefix)
+
+
+def test_unguided_channels_are_planned_afresh_while_the_others_continue_the_previous_chunk(stage1_dir):
+    base = [7, 8, 9]
+    every = _policy(stage1_dir, rtc_config=RTCConfig(execution_horizon=HORIZON))
+    arm_only = _policy(stage1_dir, rtc_config=RTCConfig(execution_horizon=HORIZON), rtc_unguided_channels=base)
+    batch, prefix, delay = live_batch(batch=1), _prefix(), 6
+    free = every.predict_action_chunk(batch)[0]
+    guided = every.predict_action_chunk(batch, inference_delay=delay, prev_chunk_left_over=prefix)[0]
+    partly = arm_only.predict_action_chunk(batch, inference_delay=delay, prev_chunk_left_over=prefix)[0]
+    arm = [c for c in range(14) if c not in base]
+    assert (partly[:delay, arm] - prefix[:delay, arm]).abs().max() < 0.05  # as when every channel is guided
+    assert (guided[:delay, base] - prefix[:delay, base]).abs().max() < 0.05
+    # The base channels are left to the policy: as far from the previous chunk as the unguided chunk is.
+    far = (free[:delay, base] - prefix[:delay, base]).abs().mean()
+    assert far > 0.5 and (partly[:delay, base] - prefix[:delay, base]).abs().mean() > 0.5 * far
+
+
+@pytest.mark.parametrize(
+    ("channels", "message"),
+    [([7, -1], r"`rtc_unguided_channels` \[7, -1\] must be distinct"), ([7, 7], r"must be distinct")],
+)
+def test_unguided_channels_that_are_no_channels_are_one_sentence(channels, message):
+    with pytest.raises(DecowamConfigError, match=message):
+        tiny_config(rtc_unguided_channels=channels)
+
+
+def test_an_unguided_channel_past_the_chunk_is_one_sentence(stage1_dir):
+    policy = _policy(stage1_dir, rtc_config=RTCConfig(execution_horizon=HORIZON), rtc_unguided_channels=[14])
+    with pytest.raises(ValueError, match=r"\[14\] must be below the chunk's 14 action channels"):
+        policy.predict_action_chunk(live_batch(batch=1), inference_delay=2, prev_chunk_left_over=_prefix())
 
 
 def test_the_compiled_sampler_returns_the_same_actions(stage1_dir):
