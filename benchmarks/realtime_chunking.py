@@ -102,7 +102,7 @@ def _is_number(text: str) -> bool:
 class AsyncOptions:
     """How the asynchronous modes run, where they differ from the defaults: `beyond_delay`, the
     actions past the delay RTC guides (default two thirds of the chunk), `max_weight`, LeRobot's
-    `max_guidance_weight` for the `rtc` mode (default its 10), and `lerobot_queue`, LeRobot 0.6.1's
+    `max_guidance_weight` for the `rtc` mode (default its 10), `lerobot_queue`, LeRobot 0.6.1's
     own rule for the actions each new chunk skips (`ceil(latency x fps)`, also from the first chunk)
     instead of DECOWAM's (those the robot executed meanwhile, `lerobot_decowam/rtc_queue.py`), and
     `unguided`, the action channels the `rtc` mode leaves unguided (`rtc_unguided_channels`)."""
