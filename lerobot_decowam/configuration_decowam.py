@@ -145,8 +145,7 @@ class DecowamConfig(FastWAMConfig):
     # for the first chunk of an episode; False keeps LeRobot 0.6.1's `ceil(latency x fps)` (`rtc_queue.py`).
     rtc_skip_executed_only: bool = True
     # Action channels RTC leaves to the policy, unguided: each new chunk plans them afresh, e.g.
-    # ARMDOG's base velocity [7, 8, 9], which a policy with `hidden_state_indices` does not observe
-    # and which guidance would otherwise carry from chunk to chunk.
+    # ARMDOG's base velocity [7, 8, 9], which a policy with `hidden_state_indices` does not observe.
     rtc_unguided_channels: list[int] = field(default_factory=list)
     # Compile each denoising step of the action sampler with `torch.compile` (at the first chunk).
     compile_sampler: bool = False
