@@ -62,7 +62,8 @@ demonstrations without recording them again, and `--stage1-from RUN` continues a
 another work folder (its `decowam_stage1_control`, say) to `--stage1-steps` as this folder's
 Stage 1, optimizer state included, its wall time and logs counted as a run of those steps would
 be, or takes it as it is where it trained those steps already; its fitted VAE (`--fit-vae`) is
-copied with it, fit time included, since a VAE fitted again would give other latents.
+copied with it, fit time included, since a VAE fitted again would give other latents; a run it
+continues on other demonstrations names them in this folder's section (`..._s1on-pushed_no_pauses`).
 `--peer-steps act=1000` trains ACT (or Diffusion Policy) for other steps than its default, to
 match the wall-clock budget of a DECOWAM run.
 `--object-in-state` records and converts the demonstrations with the cube's position in the base
@@ -108,6 +109,7 @@ from closed_loop_models import (  # noqa: E402
     run_logs,
     run_of,
     trained,
+    work_demonstrations,
 )
 from closed_loop_results import EXPERT, learning_curves, plot_curves, run_label, start_gains, update_benchmarks_md  # noqa: E402
 from common import (  # noqa: E402
@@ -443,9 +445,11 @@ def main() -> None:
             parser.error(f"--peer-steps takes act=STEPS or diffusion=STEPS, got {peer}={steps}.")
         spec = MODELS[peer]
         spec["args"] = [*(arg for arg in spec["args"] if not arg.startswith("--steps=")), f"--steps={steps}"]
+    # Which demonstrations the continued Stage 1 saw, from its work folder's name (None: not one of ours).
+    stage1_on = work_demonstrations(args.stage1_from.resolve().parent, args.task) if args.stage1_from else None
     label = recipe_label(
         args.demonstrations, args.schedule, dict(args.fields), args.stage1_steps, args.stage2_steps, args.fit_vae,
-        args.demos, args.object_in_state,
+        args.demos, args.object_in_state, stage1_on,
     )  # fmt: skip
     ENV_OPTIONS.extend(["--env.object_in_state=true"] if args.object_in_state else [])
     section, _ = run_label(args.task, label)

@@ -271,6 +271,16 @@ def continued_run(source: Path, steps: int) -> dict:
     return {"family": "decowam", "continues": source, "steps": steps}
 
 
+def work_demonstrations(work: Path, task: str) -> str | None:
+    """The demonstrations a work folder of `task` was recorded with, read from its name
+    (`{task}_{recipe_label}`, `{task}` alone for clean ones); None for a folder named otherwise."""
+    if work.name == task:
+        return "clean"
+    label = work.name.removeprefix(f"{task}_")
+    named = [kind for kind in DEMONSTRATIONS if label == kind or label.startswith(f"{kind}_")]
+    return max(named, key=len) if label != work.name and named else None
+
+
 def reached_step(run: Path) -> int:
     """The step of `run`'s last saved checkpoint: where an interrupted run stopped, unlike the
     `steps` of its `train_config.json`, which are those it was started for."""
@@ -310,11 +320,14 @@ def recipe_label(
     fit_vae: int = 0,
     demos: int = DEMOS,
     object_in_state: bool = False,
+    stage1_demonstrations: str | None = None,
 ) -> str:
     """The name of a run's work folder and section: its demonstrations, then what it changes of the
     recipe (`pushed_cosine`, `pushed_demos-240`, `pushed_s1-15000`, `pushed_image_size-96x256`,
-    `pushed_fitvae-500`, `pushed_object_in_state`)."""
+    `pushed_fitvae-500`, `pushed_object_in_state`); a Stage 1 continued from a run on other
+    demonstrations names those (`pushed_s1on-clean`), so it is not taken for one trained on these."""
     parts = [demonstrations] + ([schedule] if schedule != "constant" else [])
+    parts += [f"s1on-{stage1_demonstrations}"] if stage1_demonstrations not in (None, demonstrations) else []
     parts += [f"demos-{demos}"] if demos != DEMOS else []
     parts += [f"s1-{stage1}"] if stage1 != STAGE1_STEPS else []
     parts += [f"s2-{stage2}"] if stage2 != STAGE2_STEPS else []

@@ -124,6 +124,19 @@ def test_a_run_is_named_by_what_it_changes_of_the_recipe(models):
     expert = {"video_dit_config": '{"patch_size":[1,1,1]}', "encode_cameras_separately": "true"}
     label = models.recipe_label("pushed", "constant", expert, *steps)
     assert label == "pushed_video_dit_config-patch_size-1x1x1_encode_cameras_separately-true"
+    # A Stage 1 continued from a run on other demonstrations is named by them; on the same ones it is not.
+    assert models.recipe_label("pushed", "constant", {}, *steps, stage1_demonstrations="clean") == "pushed_s1on-clean"
+    assert models.recipe_label("pushed", "constant", {}, *steps, stage1_demonstrations="pushed") == "pushed"
+
+
+def test_a_work_folder_names_its_demonstrations(models, tmp_path):
+    task = "PickPlaceShort-v0"
+    folder = tmp_path / f"{task}_pushed_protocol_no_pauses_demos-160_s1-90000"
+    assert models.work_demonstrations(folder, task) == "pushed_protocol_no_pauses"  # not `pushed`, its prefix
+    assert models.work_demonstrations(tmp_path / f"{task}_pushed_no_pauses", task) == "pushed_no_pauses"
+    assert models.work_demonstrations(tmp_path / task, task) == "clean"
+    assert models.work_demonstrations(tmp_path / "my_runs", task) is None
+    assert models.work_demonstrations(tmp_path / f"{task}_pushedx", task) is None
 
 
 def test_a_dataset_of_another_run_must_agree_on_the_cube_in_the_state(bench, tmp_path):
