@@ -14,7 +14,9 @@ latency below is in simulated seconds, which is what the robot experiences. Mode
 - `sync`: `--inference.type=sync`; the robot holds its last command while each chunk is computed;
 - `naive`: `--inference.type=rtc` with the guidance weight at 1e-9: chunks computed ahead while the
   previous one executes, then switched to as they arrive, past the actions the delay consumed;
-- `rtc`: the same with LeRobot's real-time chunking guidance toward the unexecuted actions.
+- `rtc`: the same with LeRobot's real-time chunking guidance toward the unexecuted actions, or, for
+  a checkpoint trained with `executed_prefix_max`, with the delayed actions given to it as executed
+  (`lerobot_decowam/executed_prefix.py`; `naive` then gives it none).
 
 Both asynchronous modes start the next chunk when `action_horizon - n_action_steps` of the
 checkpoint's actions are left (40 of 48: replanning about every 8 actions, as `lerobot-eval` runs
@@ -150,7 +152,9 @@ def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, options: Async
         *(["--policy.rtc_skip_executed_only=false"] if options.lerobot_queue else []),
     ]
     if mode == "naive":
-        return [*flags, "--inference.rtc.max_guidance_weight=1e-9"]
+        # A checkpoint trained to be given the delayed actions would otherwise be given them.
+        given = ["--policy.executed_prefix_max=0"] if config.get("executed_prefix_max", 0) else []
+        return [*flags, "--inference.rtc.max_guidance_weight=1e-9", *given]
     weight = [] if options.max_weight is None else [f"--inference.rtc.max_guidance_weight={options.max_weight:g}"]
     unguided = [f"--policy.rtc_unguided_channels=[{','.join(map(str, options.unguided))}]"] if options.unguided else []
     return flags + weight + unguided

@@ -147,6 +147,13 @@ class DecowamConfig(FastWAMConfig):
     # Action channels RTC leaves to the policy, unguided: each new chunk plans them afresh, e.g.
     # ARMDOG's base velocity [7, 8, 9], which a policy with `hidden_state_indices` does not observe.
     rtc_unguided_channels: list[int] = field(default_factory=list)
+    # Training-time action conditioning (`executed_prefix.py`): each training chunk's first
+    # d ~ U{0..executed_prefix_max} actions are given to the action expert clean and left out of the
+    # loss, so the policy learns to continue actions already executed. A checkpoint trained so is
+    # deployed with RTC by giving it the delayed actions of the previous chunk the same way (at most
+    # this many), instead of LeRobot's guidance. 0: off. Stage 2 trains its paths on it only where set
+    # for Stage 2 too, on a backbone trained with it.
+    executed_prefix_max: int = 0
     # Compile each denoising step of the action sampler with `torch.compile` (at the first chunk).
     compile_sampler: bool = False
     compile_backend: str = "inductor"
@@ -238,6 +245,11 @@ class DecowamConfig(FastWAMConfig):
         if any(i < 0 for i in unguided) or len(set(unguided)) != len(unguided):
             raise ValueError(f"`rtc_unguided_channels` {unguided} must be distinct action channels >= 0.")
         self._validate_schedule()
+        if not 0 <= self.executed_prefix_max < self.action_horizon:
+            raise ValueError(
+                f"`executed_prefix_max` must be in [0, action_horizon={self.action_horizon}), "
+                f"got {self.executed_prefix_max}: a chunk needs at least one action to plan."
+            )
         if self.text_embeddings_path is not None:
             # Precomputed contexts replace the text encoder, which is then not loaded at all.
             self.load_text_encoder = False

@@ -30,6 +30,7 @@ from .cameras import camera_video, current_frame, future_frame_padding
 from .checkpoints import HUB_KWARGS, checkpoint_file, load_stage2_weights, save_paths_weights
 from .configuration_decowam import DecowamConfig
 from .evaluation.imagined_video import imagined_timeline, video_frames
+from .executed_prefix import ActionPrefix
 from .hashing import file_sha256
 from .language import EMBEDDINGS_FILE, EMBEDDINGS_INFO, PromptContexts, TaskEmbeddingTable
 from .paths import DecowamPaths
@@ -108,6 +109,7 @@ class DecowamPolicy(FastWAMPolicy):
             state_channels=config.proprio_dim,
             hidden_state_channels=config.hidden_state_indices,
             state_dropout=config.state_dropout,
+            executed_prefix_max=config.executed_prefix_max,
             camera_views=config.camera_views,
             device=device,
             torch_dtype=dtype,
@@ -288,24 +290,42 @@ class DecowamPolicy(FastWAMPolicy):
         and set which actions LeRobot's queue skips from each new chunk (`rtc_queue.py`)."""
         rtc = self.config.rtc_config
         self.rtc_processor = RTCProcessor(rtc) if rtc is not None and rtc.enabled else None
+        self._warned_prefix_limit = False
         if self.rtc_processor is not None:
             if self.config.rtc_skip_executed_only:
                 skip_executed_actions_only()
             else:
                 lerobot_skips_by_latency()
 
-    def _chunk_guidance(
-        self, prev_chunk_left_over: Tensor | None, inference_delay: int | None, execution_horizon: int | None
-    ) -> ChunkGuidance | None:
+    def _continuation(
+        self,
+        prev_chunk_left_over: Tensor | None,
+        inference_delay: int | None,
+        execution_horizon: int | None,
+        batch: int,
+    ) -> dict[str, ChunkGuidance | ActionPrefix]:
+        """How a new chunk continues the previous one: the sampler's `guidance` (RTC's), or, for a
+        model trained with `executed_prefix_max`, the delayed actions given as its `prefix`."""
         if prev_chunk_left_over is None or self.rtc_processor is None:
-            return None  # the first chunk, or RTC off: nothing to continue
-        return ChunkGuidance(
+            return {}  # the first chunk, or RTC off: nothing to continue
+        if self.config.executed_prefix_max:
+            limit = self.config.executed_prefix_max
+            if (inference_delay or 0) > limit and not self._warned_prefix_limit:
+                self._warned_prefix_limit = True
+                logger.warning(
+                    "An inference delay of %d actions exceeds the %d this policy was trained to be given "
+                    "(`executed_prefix_max`); each new chunk is given the first %d.",
+                    inference_delay, limit, limit,
+                )  # fmt: skip
+            return {"prefix": ActionPrefix.executed(prev_chunk_left_over, inference_delay or 0, batch, limit)}
+        guidance = ChunkGuidance(
             self.rtc_processor,
             prev_chunk_left_over,
             inference_delay or 0,
             execution_horizon,
             tuple(self.config.rtc_unguided_channels),
         )
+        return {"guidance": guidance}
 
     # ---- inference ----------------------------------------------------------------------------
 
@@ -327,8 +347,8 @@ class DecowamPolicy(FastWAMPolicy):
         self.eval()
         started = time.perf_counter()
         image, context, mask, state = self._deployment_inputs(batch)
-        guidance = self._chunk_guidance(prev_chunk_left_over, inference_delay, execution_horizon)
-        actions = self.model.sample_actions(image, context, mask, state, guidance=guidance, **self._sampling_kwargs())
+        continuation = self._continuation(prev_chunk_left_over, inference_delay, execution_horizon, image.shape[0])
+        actions = self.model.sample_actions(image, context, mask, state, **continuation, **self._sampling_kwargs())
         actions = actions.to(device=batch_device(batch), dtype=torch.float32)
         if (wait := self.config.simulated_latency_s - (time.perf_counter() - started)) > 0:
             time.sleep(wait)

@@ -19,6 +19,7 @@ from lerobot.policies.fastwam.wan import FastWAM
 from torch.nn import functional
 
 from .action_guidance import ChunkGuidance, plain_flow
+from .executed_prefix import ActionPrefix, token_time_modulation
 from .paths import Conditioning, DecowamPaths
 
 
@@ -50,6 +51,7 @@ class DecowamWorldModel(FastWAM):
         state_channels: int | None = None,
         hidden_state_channels: Sequence[int] = (),
         state_dropout: float = 0.0,
+        executed_prefix_max: int = 0,
         camera_views: int = 1,
         **fastwam_kwargs: Any,
     ) -> None:
@@ -57,6 +59,7 @@ class DecowamWorldModel(FastWAM):
         self.camera_views = int(camera_views)
         self.hidden_state_channels = [int(i) for i in hidden_state_channels]
         self.state_dropout = float(state_dropout)
+        self.executed_prefix_max = int(executed_prefix_max)
         self.paths = paths.to(self.device)
         self.action_channels = self.action_expert.action_dim if action_channels is None else int(action_channels)
         self.state_channels = self.proprio_dim if state_channels is None else int(state_channels)
@@ -99,9 +102,17 @@ class DecowamWorldModel(FastWAM):
         return state
 
     def _action_state(self, latents, timestep, context, context_mask, cond: Conditioning) -> dict[str, Any]:
+        """The action expert's input state; `timestep` is `[B]`, or `[B, K]` per action token
+        (0 on given actions, `executed_prefix.py`), the last token's being the chunk's own."""
+        per_token = timestep.ndim == 2
         state = self.action_expert.pre_dit(
-            action_tokens=latents, timestep=timestep, context=context, context_mask=context_mask
+            action_tokens=latents,
+            timestep=timestep[:, -1] if per_token else timestep,
+            context=context,
+            context_mask=context_mask,
         )
+        if per_token:
+            state["t_mod"] = token_time_modulation(self.action_expert, timestep)
         if cond.action_context_bias is not None:
             state["context"] = state["context"] + cond.action_context_bias.to(state["context"].dtype)
         return state
@@ -213,19 +224,30 @@ class DecowamWorldModel(FastWAM):
         inputs = self.build_inputs(sample, tiled=tiled)
         targets = self._sample_training_targets(inputs)
         latents = inputs["input_latents"]
+        horizon = inputs["action"].shape[1]
+        prefix = (
+            ActionPrefix.sampled(inputs["action"], self.executed_prefix_max)
+            if self.executed_prefix_max
+            else ActionPrefix.none(latents.shape[0], self.device)
+        )
         cond = self.condition(latents[:, :, :1], state, inputs["context"], inputs["context_mask"])
         video_state = self._video_state(
             targets["latents"], targets["timestep_video"], inputs["context"], inputs["context_mask"], cond
         )
         action_state = self._action_state(
-            targets["noisy_action"], targets["timestep_action"], inputs["context"], inputs["context_mask"], cond
+            prefix.start(targets["noisy_action"]),
+            prefix.timestep(targets["timestep_action"], horizon),
+            inputs["context"],
+            inputs["context_mask"],
+            cond,
         )
         pred_video, pred_action = self._joint(video_state, action_state)
         loss_video = self._compute_training_video_loss(
             inputs, pred_video, targets["target_video"], targets["timestep_video"]
         )
+        action_inputs = {**inputs, "action_is_pad": prefix.loss_padding(inputs["action_is_pad"], horizon)}
         loss_action = self._compute_training_action_loss(
-            inputs, pred_action, targets["target_action"], targets["timestep_action"]
+            action_inputs, pred_action, targets["target_action"], targets["timestep_action"]
         )
         total = self.loss_lambda_video * loss_video + self.loss_lambda_action * loss_action
         metrics = {
@@ -303,12 +325,15 @@ class DecowamWorldModel(FastWAM):
         rand_device: str = "cpu",
         guidance: ChunkGuidance | None = None,
         action_noise_scale: float = 1.0,
+        prefix: ActionPrefix | None = None,
     ) -> torch.Tensor:
         """Batched action chunk `[B, K, A]` at the data's width: one cached pass over the first frame, then
         action-only steps.
 
-        With `guidance`, each step's action velocity is steered toward the previous chunk (RTC).
-        `action_noise_scale` scales the Gaussian noise the chunk is denoised from (0: deterministic).
+        With `guidance`, each step's action velocity is steered toward the previous chunk (RTC);
+        with `prefix`, the chunk's first actions are given and returned as they are (a model
+        trained with `executed_prefix_max`). `action_noise_scale` scales the Gaussian noise the
+        chunk is denoised from (0: deterministic).
         """
         first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
         batch = first_latents.shape[0]
@@ -326,18 +351,21 @@ class DecowamWorldModel(FastWAM):
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
         actions = actions * action_noise_scale
         noise = actions
+        prefix = ActionPrefix.none(batch, self.device) if prefix is None else prefix
+        actions = prefix.start(actions)
         timesteps, deltas = self._schedule(self.infer_action_scheduler, num_inference_steps, sigma_shift, actions.dtype)
         guided = plain_flow if guidance is None else guidance.flow
         for step_t, delta in zip(timesteps, deltas, strict=True):
 
             def velocity(x: torch.Tensor, step_t: torch.Tensor = step_t) -> torch.Tensor:
-                timestep = step_t.expand(batch)
+                timestep = prefix.timestep(step_t.expand(batch), action_horizon)
                 return self._action_step(
                     x, timestep, context, context_mask, cond, kv_cache, attention_mask, video_seq_len
                 )
 
             flow = guided(velocity, actions, self._sigma(self.infer_action_scheduler, step_t))
-            actions = self.infer_action_scheduler.step(self._known_padding(flow, noise), delta, actions)
+            flow = prefix.hold(self._known_padding(flow, noise))
+            actions = self.infer_action_scheduler.step(flow, delta, actions)
         return actions[..., : self.action_channels].float()
 
     def _action_flow(self, actions, timestep, context, context_mask, cond, kv_cache, attention_mask, video_seq_len):
@@ -378,11 +406,12 @@ class DecowamWorldModel(FastWAM):
         rand_device: str = "cpu",
         guidance: ChunkGuidance | None = None,
         action_noise_scale: float = 1.0,
+        prefix: ActionPrefix | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Batched joint sampling: `(frames [B, T, 3, H, W] in [0, 1], actions [B, K, A])`.
 
-        Action noise is drawn exactly as in `sample_actions` and `guidance` steers the action
-        velocity the same way, so with the same seed both samplers return the same actions
+        Action noise is drawn exactly as in `sample_actions`, and `guidance` and `prefix` act on
+        the actions the same way, so with the same seed both samplers return the same actions
         (the action tokens see only the first frame).
         """
         first_latents, context, context_mask, cond = self._prepare(image, context, context_mask, state)
@@ -391,6 +420,8 @@ class DecowamWorldModel(FastWAM):
         actions = self._noise((batch, action_horizon, self.action_expert.action_dim), seed, rand_device)
         actions = actions * action_noise_scale
         noise = actions
+        prefix = ActionPrefix.none(batch, self.device) if prefix is None else prefix
+        actions = prefix.start(actions)
         # Its own stream: drawing it from `seed` too would repeat the action noise in its first values.
         video_seed = None if seed is None else seed + 1
         video = self._noise((batch, channels, latent_frames, height, width), video_seed, rand_device)
@@ -403,13 +434,15 @@ class DecowamWorldModel(FastWAM):
             flows: dict[str, torch.Tensor] = {}
 
             def velocity(x: torch.Tensor, t_action=t_action, video_state=video_state, flows=flows) -> torch.Tensor:
-                action_state = self._action_state(x, t_action.expand(batch), context, context_mask, cond)
+                timestep = prefix.timestep(t_action.expand(batch), action_horizon)
+                action_state = self._action_state(x, timestep, context, context_mask, cond)
                 flows["video"], action_flow = self._joint(video_state, action_state)
                 return action_flow
 
             flow_action = guided(velocity, actions, self._sigma(self.infer_action_scheduler, t_action))
             video = self.infer_video_scheduler.step(flows["video"], d_video, video)
-            actions = self.infer_action_scheduler.step(self._known_padding(flow_action, noise), d_action, actions)
+            flow_action = prefix.hold(self._known_padding(flow_action, noise))
+            actions = self.infer_action_scheduler.step(flow_action, d_action, actions)
             video[:, :, :1] = first_latents
         frames = self._decode_video(video).float()  # [B, 3, T, H, W] in [-1, 1]
         frames = ((frames + 1.0) / 2.0).clamp(0.0, 1.0).permute(0, 2, 1, 3, 4)

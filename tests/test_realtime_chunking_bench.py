@@ -60,6 +60,14 @@ def test_rtc_held_more_loosely_to_the_previous_chunk_changes_only_the_rtc_mode(b
     assert bench.mode_flags(checkpoint, "sync", 0.65, loose) == ["--inference.type=sync"]
 
 
+def test_naive_switching_gives_a_checkpoint_trained_for_delay_no_actions(bench, tmp_path):
+    plain = bench.mode_flags(saved(tmp_path / "plain", action_horizon=24, n_action_steps=8), "naive", 0.65)
+    checkpoint = saved(tmp_path / "prefix", action_horizon=24, n_action_steps=8, executed_prefix_max=12)
+    assert bench.mode_flags(checkpoint, "naive", 0.65) == [*plain, "--policy.executed_prefix_max=0"]
+    # RTC gives it the delayed actions, which the policy does in place of guidance.
+    assert bench.mode_flags(checkpoint, "rtc", 0.65) == plain[:-1]
+
+
 def test_lerobot_queue_rule_applies_to_both_asynchronous_modes_and_keeps_their_episodes_apart(bench, tmp_path):
     checkpoint = saved(tmp_path, action_horizon=24, n_action_steps=8)
     lerobot = bench.AsyncOptions(lerobot_queue=True)
