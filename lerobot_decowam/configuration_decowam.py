@@ -151,8 +151,8 @@ class DecowamConfig(FastWAMConfig):
     # d ~ U{0..executed_prefix_max} actions are given to the action expert clean and left out of the
     # loss, so the policy learns to continue actions already executed. A checkpoint trained so is
     # deployed with RTC by giving it the delayed actions of the previous chunk the same way (at most
-    # this many), instead of LeRobot's guidance. 0: off. Stage 2 trains its paths on it only where set
-    # for Stage 2 too, on a backbone trained with it.
+    # this many), instead of LeRobot's guidance. 0: off. Each stage trains with its own value: set it
+    # for Stage 2 as well as for the Stage 1 its backbone comes from.
     executed_prefix_max: int = 0
     # Compile each denoising step of the action sampler with `torch.compile` (at the first chunk).
     compile_sampler: bool = False
