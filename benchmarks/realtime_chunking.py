@@ -30,9 +30,11 @@ it was computed (DECOWAM's rule, `lerobot_decowam/rtc_queue.py`); `--lerobot-que
 `--rtc-unguided-channels 7,8,9` leaves those action channels unguided by RTC. Writes
 `results.json`, `results.md` (success, stage progress, and per episode the largest jump between
 consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
-of that change, which singles out chunk boundaries from fast smooth motion; means over episodes)
-and `commands.png` (commanded trajectories across boundaries) into `--work`, and the section of
-BENCHMARKS.md (`--section NAME`: the section between `<!-- realtime-chunking:NAME:begin/end -->`).
+of that change, which singles out chunk boundaries from fast smooth motion; means over episodes;
+and what the episodes reached: approach, grasp, time to dock, the base's drift while the arm
+grasps and the gripper's height above the cube at its first closure) and `commands.png`
+(commanded trajectories across boundaries) into `--work`, and the section of BENCHMARKS.md
+(`--section NAME`: the section between `<!-- realtime-chunking:NAME:begin/end -->`).
 Episodes already recorded in `--work` are not run again. `--latencies 0:sync,1.3` runs only
 synchronous execution without delay and every mode at 1.3 s. `--workers 2` runs two seeds' rollouts
 side by side, one intra-op thread each: each stays in real time as long as its chunk's compute is
@@ -231,7 +233,29 @@ def episode_measures(record: dict) -> dict:
         "arm_kink": _largest(second, ARM),
         "base_kink": _largest(second, BASE),
         "commands_per_s": len(commands) / max(record["simulated_s"], 1e-9),
+        **episode_reach(record),
     }
+
+
+def episode_reach(record: dict) -> dict:
+    """What one episode reached: whether it approached and grasped, when it docked (the approach
+    stage's time, s), how far the base moved while the arm grasped (m, where it docked: the drift
+    measure's grasp phase) and how high above the cube's center the gripper first closed (m)."""
+    times = record["stage_times_s"]
+    drift = (record.get("drift") or {}).get("grasp") if record.get("docked") else None
+    closure = record.get("first_closure_tcp_from_cube")
+    return {
+        "approached": times.get("approach") is not None,
+        "grasped": times.get("grasp") is not None,
+        "dock_s": times.get("approach"),
+        "grasp_drift_m": None if not drift else float(drift[0]),
+        "closure_height_m": None if not closure else float(closure[2]),
+    }
+
+
+def _median(values: list[float | None]) -> float | None:
+    present = [value for value in values if value is not None]
+    return statistics.median(present) if present else None
 
 
 def summarize(episodes: list[dict]) -> dict:
@@ -244,6 +268,12 @@ def summarize(episodes: list[dict]) -> dict:
         "arm_kink": statistics.mean(e["arm_kink"] for e in episodes),
         "base_kink": statistics.mean(e["base_kink"] for e in episodes),
         "commands_per_s": statistics.mean(e["commands_per_s"] for e in episodes),
+        "approached": sum(e["approached"] for e in episodes),
+        "grasped": sum(e["grasped"] for e in episodes),
+        "successes": sum(e["success"] for e in episodes),
+        "dock_s": _median([e["dock_s"] for e in episodes]),
+        "grasp_drift_m": _median([e["grasp_drift_m"] for e in episodes]),
+        "closure_height_m": _median([e["closure_height_m"] for e in episodes]),
     }
 
 
@@ -291,6 +321,27 @@ def table(results: dict) -> list[str]:
                 f"| {key} | {mode} | {row['episodes']} | {row['success']:.0f} | {row['progress']:.0f} | "
                 f"{row['arm_jump']:.3f} | {row['arm_kink']:.3f} | {row['base_jump']:.3f} | {row['base_kink']:.3f} | "
                 f"{row['commands_per_s']:.1f} |"
+            )
+    return lines
+
+
+def reach_table(results: dict) -> list[str]:
+    """What the episodes of each row reached: counts, and medians over the episodes that have them."""
+
+    def median(value: float | None, digits: int) -> str:
+        return "" if value is None else f"{value:.{digits}f}"
+
+    lines = [
+        "| chunk latency (s) | mode | approach | grasp | success | median time to dock (s) | "
+        "median base drift while grasping (m) | median closure height (m) |",
+        "|---:|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for key, modes in results.items():
+        for mode, row in modes.items():
+            lines.append(
+                f"| {key} | {mode} | {row['approached']} | {row['grasped']} | {row['successes']} | "
+                f"{median(row['dock_s'], 1)} | {median(row['grasp_drift_m'], 3)} | "
+                f"{median(row['closure_height_m'], 3)} |"
             )
     return lines
 
@@ -362,7 +413,7 @@ def main() -> None:
     figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.options)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
-    lines = table(results)
+    lines = [*table(results), "", *reach_table(results)]
     (args.work / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     if not args.no_benchmarks_md:

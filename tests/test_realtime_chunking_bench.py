@@ -132,3 +132,35 @@ def test_each_latency_runs_the_modes_it_names_and_a_wrong_item_is_one_sentence(b
     for wrong in ("1.3:fast", "soon", "-1", ":sync"):
         with pytest.raises(SystemExit, match=rf"--latencies item '{re.escape(wrong)}' must be LATENCY or LATENCY:MODE"):
             bench.latency_modes(wrong)
+
+
+def _record(stages: dict, docked: bool, drift: float | None, closure_z: float | None, success: bool) -> dict:
+    """An episode record as the robot writes it, with only what the measures read."""
+    commands = [[0.1 * t, *([0.01 * t] * 14)] for t in range(5)]
+    return {
+        "stage_times_s": {"approach": None, "grasp": None, "transport": None, "placement": None, **stages},
+        "success": success,
+        "docked": docked,
+        "drift": {"grasp": [drift, 0.0]} if drift is not None else {},
+        "first_closure_tcp_from_cube": None if closure_z is None else [0.0, 0.0, closure_z],
+        "simulated_s": 0.5,
+        "commands": commands,
+    }
+
+
+def test_what_the_episodes_reached_counts_and_takes_medians_over_those_that_have_them(bench):
+    episodes = [
+        bench.episode_measures(_record({"approach": 2.0, "grasp": 4.0}, True, 0.01, 0.03, True)),
+        bench.episode_measures(_record({"approach": 3.0}, True, 0.09, 0.07, False)),
+        # Never docked: its drift is no drift while grasping, and it has no closure.
+        bench.episode_measures(_record({"approach": 5.0}, False, 0.5, None, False)),
+        bench.episode_measures(_record({}, False, None, None, False)),
+    ]
+    row = bench.summarize(episodes)
+    assert (row["approached"], row["grasped"], row["successes"]) == (3, 1, 1)
+    assert row["dock_s"] == 3.0 and row["grasp_drift_m"] == pytest.approx(0.05)
+    assert row["closure_height_m"] == pytest.approx(0.05)
+    lines = bench.reach_table({"0.18": {"rtc": row}})
+    assert lines[-1] == "| 0.18 | rtc | 3 | 1 | 1 | 3.0 | 0.050 | 0.050 |"
+    empty = bench.summarize(episodes[3:])
+    assert bench.reach_table({"0.65": {"naive": empty}})[-1] == "| 0.65 | naive | 0 | 0 | 0 |  |  |  |"
