@@ -253,7 +253,7 @@ def episode_reach(record: dict) -> dict:
     }
 
 
-def _median(values: list[float | None]) -> float | None:
+def _median_of(values: list[float | None]) -> float | None:
     present = [value for value in values if value is not None]
     return statistics.median(present) if present else None
 
@@ -271,9 +271,9 @@ def summarize(episodes: list[dict]) -> dict:
         "approached": sum(e["approached"] for e in episodes),
         "grasped": sum(e["grasped"] for e in episodes),
         "successes": sum(e["success"] for e in episodes),
-        "dock_s": _median([e["dock_s"] for e in episodes]),
-        "grasp_drift_m": _median([e["grasp_drift_m"] for e in episodes]),
-        "closure_height_m": _median([e["closure_height_m"] for e in episodes]),
+        "dock_s": _median_of([e["dock_s"] for e in episodes]),
+        "grasp_drift_m": _median_of([e["grasp_drift_m"] for e in episodes]),
+        "closure_height_m": _median_of([e["closure_height_m"] for e in episodes]),
     }
 
 
@@ -309,40 +309,41 @@ def plot(work: Path, latency_key: str, seed: int, options: AsyncOptions = AsyncO
     return path
 
 
-def table(results: dict) -> list[str]:
+def _optional(value: float | None, digits: int) -> str:
+    return "" if value is None else f"{value:.{digits}f}"
+
+
+# Each table's columns after latency and mode: (header, the cell of a row of `summarize`).
+COMMAND_COLUMNS = [
+    ("episodes", lambda row: f"{row['episodes']}"),
+    ("success (%)", lambda row: f"{row['success']:.0f}"),
+    ("stage progress (%)", lambda row: f"{row['progress']:.0f}"),
+    ("largest arm jump (rad)", lambda row: f"{row['arm_jump']:.3f}"),
+    ("largest arm kink (rad)", lambda row: f"{row['arm_kink']:.3f}"),
+    ("largest base jump", lambda row: f"{row['base_jump']:.3f}"),
+    ("largest base kink", lambda row: f"{row['base_kink']:.3f}"),
+    ("commands per s", lambda row: f"{row['commands_per_s']:.1f}"),
+]
+# What the episodes of each row reached: counts, and medians over the episodes that have them.
+REACH_COLUMNS = [
+    ("approach", lambda row: f"{row['approached']}"),
+    ("grasp", lambda row: f"{row['grasped']}"),
+    ("success", lambda row: f"{row['successes']}"),
+    ("median time to dock (s)", lambda row: _optional(row["dock_s"], 1)),
+    ("median base drift while grasping (m)", lambda row: _optional(row["grasp_drift_m"], 3)),
+    ("median closure height (m)", lambda row: _optional(row["closure_height_m"], 3)),
+]
+
+
+def table(results: dict, columns: list = COMMAND_COLUMNS) -> list[str]:
+    """A markdown table of `results` ({latency: {mode: row}}), one line per row, in `columns`."""
     lines = [
-        "| chunk latency (s) | mode | episodes | success (%) | stage progress (%) | largest arm jump (rad) | "
-        "largest arm kink (rad) | largest base jump | largest base kink | commands per s |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| chunk latency (s) | mode | " + " | ".join(header for header, _ in columns) + " |",
+        "|---:|---|" + "---:|" * len(columns),
     ]
     for key, modes in results.items():
         for mode, row in modes.items():
-            lines.append(
-                f"| {key} | {mode} | {row['episodes']} | {row['success']:.0f} | {row['progress']:.0f} | "
-                f"{row['arm_jump']:.3f} | {row['arm_kink']:.3f} | {row['base_jump']:.3f} | {row['base_kink']:.3f} | "
-                f"{row['commands_per_s']:.1f} |"
-            )
-    return lines
-
-
-def reach_table(results: dict) -> list[str]:
-    """What the episodes of each row reached: counts, and medians over the episodes that have them."""
-
-    def median(value: float | None, digits: int) -> str:
-        return "" if value is None else f"{value:.{digits}f}"
-
-    lines = [
-        "| chunk latency (s) | mode | approach | grasp | success | median time to dock (s) | "
-        "median base drift while grasping (m) | median closure height (m) |",
-        "|---:|---|---:|---:|---:|---:|---:|---:|",
-    ]
-    for key, modes in results.items():
-        for mode, row in modes.items():
-            lines.append(
-                f"| {key} | {mode} | {row['approached']} | {row['grasped']} | {row['successes']} | "
-                f"{median(row['dock_s'], 1)} | {median(row['grasp_drift_m'], 3)} | "
-                f"{median(row['closure_height_m'], 3)} |"
-            )
+            lines.append(f"| {key} | {mode} | " + " | ".join(cell(row) for _, cell in columns) + " |")
     return lines
 
 
@@ -413,7 +414,7 @@ def main() -> None:
     figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.options)
     (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
                                                          "results": results}, indent=1))  # fmt: skip
-    lines = [*table(results), "", *reach_table(results)]
+    lines = [*table(results), "", *table(results, REACH_COLUMNS)]
     (args.work / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     if not args.no_benchmarks_md:

@@ -160,7 +160,7 @@ def test_what_the_episodes_reached_counts_and_takes_medians_over_those_that_have
     assert (row["approached"], row["grasped"], row["successes"]) == (3, 1, 1)
     assert row["dock_s"] == 3.0 and row["grasp_drift_m"] == pytest.approx(0.05)
     assert row["closure_height_m"] == pytest.approx(0.05)
-    lines = bench.reach_table({"0.18": {"rtc": row}})
+    lines = bench.table({"0.18": {"rtc": row}}, bench.REACH_COLUMNS)
     assert lines[-1] == "| 0.18 | rtc | 3 | 1 | 1 | 3.0 | 0.050 | 0.050 |"
     empty = bench.summarize(episodes[3:])
-    assert bench.reach_table({"0.65": {"naive": empty}})[-1] == "| 0.65 | naive | 0 | 0 | 0 |  |  |  |"
+    assert bench.table({"0.65": {"naive": empty}}, bench.REACH_COLUMNS)[-1] == "| 0.65 | naive | 0 | 0 | 0 |  |  |  |"
