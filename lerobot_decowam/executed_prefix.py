@@ -16,7 +16,7 @@ held at their values through every denoising step, at timestep 0, and returned u
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import torch
 from lerobot.policies.fastwam.wan.model import sinusoidal_embedding_1d
@@ -30,15 +30,24 @@ class ActionPrefix:
 
     `values` is in the model's normalized action units at the data's width `A'` (at most the
     backbone's); the backbone's padding channels of a given action are zero, as in training.
+    `known` is kept on the host.
     """
 
     values: torch.Tensor
     known: torch.Tensor
+    # Read once, from the host: every sampler step asks, and reading a device tensor there would
+    # wait for the device at each step.
+    longest: int = field(init=False)
+    _masks: dict = field(init=False, default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        self.known = self.known.cpu()
+        self.longest = int(self.known.max()) if self.known.numel() else 0
 
     @classmethod
     def none(cls, batch: int, device: torch.device | str) -> ActionPrefix:
         """Nothing given: the plain sampler."""
-        return cls(torch.zeros((1, 0, 0), device=device), torch.zeros(batch, dtype=torch.long, device=device))
+        return cls(torch.zeros((1, 0, 0), device=device), torch.zeros(batch, dtype=torch.long))
 
     @classmethod
     def sampled(cls, actions: torch.Tensor, max_delay: int, generator: torch.Generator | None = None) -> ActionPrefix:
@@ -46,8 +55,7 @@ class ActionPrefix:
         batch, horizon = actions.shape[:2]
         if not 0 <= max_delay < horizon:
             raise ValueError(f"`executed_prefix_max` must be in [0, {horizon}), got {max_delay}.")
-        known = torch.randint(0, max_delay + 1, (batch,), generator=generator, device=actions.device)
-        return cls(actions, known)
+        return cls(actions, torch.randint(0, max_delay + 1, (batch,), generator=generator))
 
     @classmethod
     def executed(cls, leftover: torch.Tensor, inference_delay: int, batch: int, limit: int) -> ActionPrefix:
@@ -63,16 +71,15 @@ class ActionPrefix:
         if int(inference_delay) != inference_delay or inference_delay < 0:
             raise ValueError(f"`inference_delay` must be a whole number of actions >= 0, got {inference_delay}.")
         count = min(int(inference_delay), int(limit), unpadded_length(leftover))
-        return cls(leftover, torch.full((batch,), count, dtype=torch.long, device=leftover.device))
-
-    @property
-    def longest(self) -> int:
-        return int(self.known.max()) if self.known.numel() else 0
+        return cls(leftover, torch.full((batch,), count, dtype=torch.long))
 
     def mask(self, horizon: int, device: torch.device | str) -> torch.Tensor:
-        """`[B, K]` on `device`: True where an action is given."""
-        steps = torch.arange(horizon, device=device)
-        return steps.unsqueeze(0) < self.known.to(device).unsqueeze(1)
+        """`[B, K]` on `device`: True where an action is given (built once per chunk length and device)."""
+        key = (horizon, str(device))
+        if key not in self._masks:
+            given = torch.arange(horizon).unsqueeze(0) < self.known.unsqueeze(1)
+            self._masks[key] = given.to(device)
+        return self._masks[key]
 
     def start(self, actions: torch.Tensor) -> torch.Tensor:
         """`actions [B, K, A]` with the given ones in place (their padding channels at 0)."""
@@ -107,7 +114,7 @@ class ActionPrefix:
         if self.longest == 0:
             return action_is_pad
         if action_is_pad is None:
-            return self.mask(horizon, self.known.device)
+            return self.mask(horizon, self.values.device)
         return action_is_pad.to(torch.bool) | self.mask(horizon, action_is_pad.device)
 
 
