@@ -27,49 +27,49 @@
    BDP-SR, AR-SR) and `train_seconds.json` into `--work`, and the task's section of BENCHMARKS.md
    (`closed_loop_results`: training budgets, learning curves and tables).
 
-A step whose output already exists is skipped, so an interrupted run continues where it stopped,
-and `--models decowam` runs one family alone (about two hours); `--models` also takes model names
-(`decowam_stage1`). `--demonstrations recovery` records `RECOVERY` demonstrations instead: half
-of them have the cube taken from the gripper just after the lift, so the expert's new attempt
-is recorded, and every command is executed with small arm noise (`record --command-noise`);
+A step whose output already exists is skipped and a training run stopped part way resumes from its
+last saved checkpoint, so an interrupted benchmark continues where it stopped, and `--models
+decowam` runs one family alone (about two hours); `--models` also takes model names
+(`decowam_stage1`). `--demonstrations recovery` records `RECOVERY` demonstrations instead: half of
+them have the cube taken from the gripper just after the lift, so the expert's new attempt is
+recorded, and every command is executed with small arm noise (`record --command-noise`);
 `--demonstrations pushed` records `PUSHED`: half of them have the base pushed off its way to the
-docking pose, and the expert drives back; `dock_error` has the expert dock off its docking pose
-in half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both;
-`pushed_docked` pushes every base once, half on the way to the dock as `pushed` does and half
-just after docking, where the expert's arm makes up for the push; `pushed_no_pauses` is `pushed`
-without the expert's pauses (`record --no-pauses`), `pushed_protocol_no_pauses` the same with pushes
-of BDP-SR's size (10 cm and 0.15 rad instead of 5 cm and 0.04), and `pushed_coordinated`
-`pushed_no_pauses` with the arm descending while the base docks (`record --reach-within 0.03`);
-`pushed_dock_error_no_pauses` is `pushed_no_pauses` with the imperfect docks of `dock_error` as well.
-`--schedule cosine` decays DECOWAM's learning rate over each run. `--models decowam_sampling`
-evaluates and replays the DECOWAM checkpoints again with deterministic sampling
-(`--policy.action_noise_scale=0`, `decowam_stage1_noise0`), replanning every 4, 16 or 24 actions
-(`--policy.n_action_steps=4`, `decowam_stage1_replan4`; `replan16`, `replan24`) or only after the whole chunk
+docking pose, and the expert drives back; `dock_error` has the expert dock off its docking pose in
+half of them and grasp from there (`record --dock-error`), `pushed_dock_error` both; `pushed_docked`
+pushes every base once, half on the way to the dock as `pushed` does and half just after docking,
+where the expert's arm makes up for the push; `pushed_no_pauses` is `pushed` without the expert's
+pauses (`record --no-pauses`), `pushed_protocol_no_pauses` the same with pushes of BDP-SR's size (10
+cm and 0.15 rad instead of 5 cm and 0.04), and `pushed_coordinated` `pushed_no_pauses` with the arm
+descending while the base docks (`record --reach-within 0.03`); `pushed_dock_error_no_pauses` is
+`pushed_no_pauses` with the imperfect docks of `dock_error` as well. `--schedule cosine` decays
+DECOWAM's learning rate over each run. `--models decowam_sampling` evaluates and replays the DECOWAM
+checkpoints again with deterministic sampling (`--policy.action_noise_scale=0`,
+`decowam_stage1_noise0`), replanning every 4, 16 or 24 actions (`--policy.n_action_steps=4`,
+`decowam_stage1_replan4`; `replan16`, `replan24`) or only after the whole chunk
 (`--policy.n_action_steps=48`, `open_loop`), fresh sampling noise for every chunk
-(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`) or 20 denoising steps instead of
-10 (`--policy.num_inference_steps=20`, `denoise20`), without training; the control's,
-Stage 2's and the averages' checkpoints likewise (`decowam_stage1_control_open_loop`,
-`decowam_stage2_from_mean4_noise0`). `--models decowam_averaged`
-evaluates the mean weights of the last 4 checkpoints of each run of at least 4000 steps (`decowam_stage1_control_mean4`,
-`decowam-average-checkpoints`), a checkpoint at the run's steps, and Stage 2 on the averaged
-N-step backbone (`decowam_stage2_from_mean4`, against `decowam_stage1_control_mean4`). Each set of
-demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the
-recipe: `--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy
-field, e.g. `--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the
-`tiny` VAE fitted to the training frames, `decowam-fit-vae`). `--data` trains on the
-dataset another work folder recorded, so a change of the recipe compares on the same
-demonstrations without recording them again, and `--stage1-from RUN` continues a finished run of
-another work folder (its `decowam_stage1_control`, say) to `--stage1-steps` as this folder's
-Stage 1, optimizer state included, its wall time and logs counted as a run of those steps would
-be, or takes it as it is where it trained those steps already; its fitted VAE (`--fit-vae`) is
-copied with it, fit time included, since a VAE fitted again would give other latents; a run it
-continues on other demonstrations names them in this folder's section (`..._s1on-pushed_no_pauses`).
-`--peer-steps act=1000` trains ACT (or Diffusion Policy) for other steps than its default, to
-match the wall-clock budget of a DECOWAM run.
-`--object-in-state` records and converts the demonstrations with the cube's position in the base
-frame in state channels 10-12 and evaluates every model with it (`--env.object_in_state=true`):
-a privileged diagnostic of whether the models fail to see the cube or fail to act on it.
-"""
+(`--policy.inference_seed=null`, `decowam_stage1_fresh_noise`) or 20 denoising steps instead of 10
+(`--policy.num_inference_steps=20`, `denoise20`), without training; the control's, Stage 2's and the
+averages' checkpoints likewise (`decowam_stage1_control_open_loop`,
+`decowam_stage2_from_mean4_noise0`). `--models decowam_averaged` evaluates the mean weights of the
+last 4 checkpoints of each run of at least 4000 steps (`decowam_stage1_control_mean4`,
+`decowam-average-checkpoints`), a checkpoint at the run's steps, and Stage 2 on the averaged N-step
+backbone (`decowam_stage2_from_mean4`, against `decowam_stage1_control_mean4`). Each set of
+demonstrations and schedule has its own BENCHMARKS.md section, and so has each change of the recipe:
+`--stage1-steps`/`--stage2-steps` (N and M) or `--set FIELD=VALUE` (a DECOWAM policy field, e.g.
+`--set 'image_size=[96,256]'`; its own latent cache) or `--fit-vae STEPS` (the `tiny` VAE fitted to
+the training frames, `decowam-fit-vae`). `--data` trains on the dataset another work folder
+recorded, so a change of the recipe compares on the same demonstrations without recording them
+again, and `--stage1-from RUN` continues a finished run of another work folder (its
+`decowam_stage1_control`, say) to `--stage1-steps` as this folder's Stage 1, optimizer state
+included, its wall time and logs counted as a run of those steps would be, or takes it as it is
+where it trained those steps already; its fitted VAE (`--fit-vae`) is copied with it, fit time
+included, since a VAE fitted again would give other latents; a run it continues on other
+demonstrations names them in this folder's section (`..._s1on-pushed_no_pauses`). `--peer-steps
+act=1000` trains ACT (or Diffusion Policy) for other steps than its default, to match the wall-clock
+budget of a DECOWAM run. `--object-in-state` records and converts the demonstrations with the cube's
+position in the base frame in state channels 10-12 and evaluates every model with it
+(`--env.object_in_state=true`): a privileged diagnostic of whether the models fail to see the cube
+or fail to act on it."""
 
 from __future__ import annotations
 
@@ -103,6 +103,7 @@ from closed_loop_models import (  # noqa: E402
     decowam_models,
     expert_options,
     is_trained,
+    log_until_checkpoint,
     reached_step,
     recipe_label,
     recording_shares,
@@ -222,8 +223,8 @@ STARTS = ("averages", "resume_from", "backbone")  # the keys of a model spec tha
 
 
 def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float:
-    """Train model `name` (skipped if its checkpoint exists), a DECOWAM run from `cache` where given;
-    returns the training wall time in seconds."""
+    """Train model `name` (skipped if its checkpoint exists, resumed from its last checkpoint if it was
+    stopped), a DECOWAM run from `cache` where given; returns the training wall time in seconds."""
     if trained(name) != name:
         return train(work, data, trained(name), cache)
     spec, out = MODELS[name], work / name
@@ -280,8 +281,20 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         if cache is not None and spec["family"] in DECOWAM_FAMILIES:
             extra += [f"--policy.latent_cache={cache}", *CACHED_LAYOUT_ARGS]
             layout = CACHED_LAYOUT_ENV
-        run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], work / f"{name}.log", layout)
-        elapsed = time.perf_counter() - started
+        log, before = work / f"{name}.log", 0.0
+        if (out / "checkpoints" / "last").is_dir():
+            # A run stopped before its end (the benchmark interrupted) goes on from its last checkpoint,
+            # optimizer state included, keeping its log and wall time up to that checkpoint.
+            kept, before = log_until_checkpoint(log.read_text(), reached_step(out))
+            config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+            here = [*dataset, *([f"--policy.latent_cache={cache}"] if layout is not None else [])]
+            print(f"{name}: resuming from its checkpoint at step {reached_step(out)}", flush=True)
+            run([*train_cli, f"--config_path={config}", "--resume=true", *here, f"--output_dir={out}"], log, layout)
+            log.write_text(kept + log.read_text())
+        else:
+            shutil.rmtree(out, ignore_errors=True)  # stopped before its first checkpoint: nothing to keep
+            run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], log, layout)
+        elapsed = before + time.perf_counter() - started
     timing.write_text(f"{elapsed:.0f}")
     return elapsed
 

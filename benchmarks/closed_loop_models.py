@@ -287,6 +287,33 @@ def reached_step(run: Path) -> int:
     return int((run / "checkpoints" / "last").resolve().name)
 
 
+LOGGED_LOSS, LOGGED_UPDATE = re.compile(r"\bloss:-?[\d.]"), re.compile(r"\bupdt_s:[\d.]")
+PROGRESS = re.compile(r"\| *\d+/\d+ \[(?:(\d+):)?(\d+):(\d+)<")  # tqdm's `| 1044/90000 [02:14<`
+
+
+def logs_an_interval(line: str) -> bool:
+    """Whether a `lerobot-train` log line is one of its logged intervals (its losses and step timers)."""
+    return bool(LOGGED_LOSS.search(line) and LOGGED_UPDATE.search(line))
+
+
+def log_until_checkpoint(log: str, step: int) -> tuple[str, float]:
+    """An interrupted run's `lerobot-train` log cut after the interval it logged at `step`, its last
+    checkpoint's, and the training seconds its progress bar had counted there: what a resumed run keeps,
+    since it trains the steps after that checkpoint again (LeRobot logs a step before saving it)."""
+    wanted, seen, end = step // LOG_FREQ, 0, 0
+    for line in re.finditer(r"[^\r\n]*[\r\n]?", log):
+        if seen == wanted:
+            break
+        seen += logs_an_interval(line.group())
+        end = line.end()
+    if seen < wanted:
+        raise SystemExit(f"The log of the run to resume holds {seen} logged intervals, not the {wanted} up to its "
+                         f"last checkpoint at step {step}; remove the run to train it again.")  # fmt: skip
+    bars = PROGRESS.findall(log[:end])
+    hours, minutes, seconds = (int(part or 0) for part in bars[-1]) if bars else (0, 0, 0)
+    return log[:end], 3600 * hours + 60 * minutes + seconds
+
+
 def run_logs(run: Path) -> list[Path]:
     """The `lerobot-train` logs of `run` and of the runs it resumed, oldest first: a control's log
     holds only its own steps, after those of the Stage 1 it resumed (`MODELS`' naming)."""

@@ -8,7 +8,7 @@ import statistics
 import sys
 from pathlib import Path
 
-from closed_loop_models import LOG_FREQ, MODELS, REPO_ID, checkpoint, start_step, trained
+from closed_loop_models import LOG_FREQ, MODELS, REPO_ID, checkpoint, logs_an_interval, start_step, trained
 from common import FIGURES, FIGURES_LINK, REPO, example_videos, publish, replace_section, run
 
 EXPERT = "privileged expert"
@@ -42,8 +42,8 @@ def logged_intervals(work: Path, name: str) -> list[tuple[int, dict[str, float]]
     step = start_step(work, name)
     intervals = []
     for line in (work / f"{name}.log").read_text().replace("\r", "\n").splitlines():
-        fields = dict(LOG_FIELD.findall(line))
-        if "updt_s" in fields and "loss" in fields:
+        if logs_an_interval(line):
+            fields = dict(LOG_FIELD.findall(line))
             step += LOG_FREQ
             intervals.append((step, {key: float(value) for key, value in fields.items() if key != "step"}))
     return intervals

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sys
 import threading
 from pathlib import Path
@@ -301,6 +302,56 @@ def test_a_model_asked_for_alone_trains_the_runs_it_starts_from_first(bench, mod
     for command in commands[:2]:
         assert f"--policy.latent_cache={cache}" in command and "--dataset.video_backend=torchcodec" in command
     assert layouts == [{"OMP_NUM_THREADS": "1"}] * 3
+
+
+def interval(step: int) -> str:
+    """One `lerobot-train` interval as LeRobot 0.6.1 logs it at `step`, after its progress bar."""
+    bar = f"Training:   1%|          | {step}/4000 [{step // 600:02d}:{step // 10 % 60:02d}<1:00:00, 10.00step/s]"
+    return f"{bar}INFO 2026-12-24 04:22:17 ot_train.py:641 step:{step} loss:1.000 updt_s:0.085 data_s:0.009\n"
+
+
+def test_an_interrupted_run_resumes_from_its_last_checkpoint_with_its_log_and_time_to_there(
+    bench, models, results, monkeypatch, tmp_path
+):
+    """A Stage 1 stopped at step 2500 with its last checkpoint at 2000: the benchmark run again resumes it
+    there, its log keeps the 20 intervals up to 2000 before the resumed ones (the learning curve counts
+    each step once), and its wall time adds the 200 s its progress bar showed at 2000."""
+    monkeypatch.setattr(models, "MODELS", models.decowam_models("constant", models.RECIPE, 4000, 1000))
+    monkeypatch.setattr(bench, "MODELS", models.MODELS)
+    data = tmp_path / "data"
+    (data / "meta" / "armdog").mkdir(parents=True)
+    (data / "meta" / "armdog" / "splits.json").write_text(json.dumps({"splits": {"train": {"episode_indices": [0]}}}))
+    out = tmp_path / "decowam_stage1"
+    for step in (1000, 2000):
+        (out / "checkpoints" / f"{step:06d}" / "pretrained_model").mkdir(parents=True)
+    (out / "checkpoints" / "last").symlink_to("002000")
+    stopped = "".join(interval(step) for step in range(100, 2600, 100))
+    (tmp_path / "decowam_stage1.log").write_text("start-up\n" + stopped)
+    commands: list[list[str]] = []
+
+    def lerobot_train(command: list[str], log: Path, env: dict | None = None) -> None:
+        commands.append(command)
+        log.write_text("".join(interval(step) for step in range(2100, 4100, 100)))
+        (out / "checkpoints" / "004000" / "pretrained_model").mkdir(parents=True)
+        (out / "checkpoints" / "last").unlink()
+        (out / "checkpoints" / "last").symlink_to("004000")
+
+    monkeypatch.setattr(bench, "run", lerobot_train)
+    seconds = bench.train(tmp_path, data, "decowam_stage1", tmp_path / "latents.safetensors")
+    config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    assert len(commands) == 1 and "--resume=true" in commands[0] and f"--config_path={config}" in commands[0]
+    assert f"--policy.latent_cache={tmp_path / 'latents.safetensors'}" in commands[0]
+    steps = [step for step, _ in results.logged_intervals(tmp_path, "decowam_stage1")]
+    assert steps == list(range(100, 4100, 100))
+    logged = re.findall(r"step:(\d+)", (tmp_path / "decowam_stage1.log").read_text())
+    assert [int(step) for step in logged] == steps  # 2100-2500 once, from the resumed run
+    assert 200 <= seconds < 260 and (tmp_path / "decowam_stage1.train_seconds").read_text() == f"{seconds:.0f}"
+
+
+def test_a_log_without_the_intervals_up_to_its_checkpoint_is_refused_in_one_sentence(models):
+    expected = r"holds 3 logged intervals, not the 20 up to its last checkpoint at step 2000"
+    with pytest.raises(SystemExit, match=expected):
+        models.log_until_checkpoint("".join(interval(step) for step in (100, 200, 300)), 2000)
 
 
 def finished_run(folder: Path, steps: int, policy: dict, log: str, seconds: int) -> Path:
