@@ -20,21 +20,22 @@ latency below is in simulated seconds, which is what the robot experiences. Mode
 
 Both asynchronous modes start the next chunk when `action_horizon - n_action_steps` of the
 checkpoint's actions are left (40 of 48: replanning about every 8 actions, as `lerobot-eval` runs
-it), or earlier where the latency would otherwise empty the queue first (at most the whole
-chunk), and RTC blends over two thirds of the chunk (32 of 48), or with `--guide-beyond-delay N`
-over the actions the delay consumes and N more, so that the executed ones follow the new chunk, and
-with `--guidance-weight W` holds each chunk to the previous one at most with LeRobot's
+it), or earlier where the latency would otherwise empty the queue first (at most the whole chunk),
+and RTC blends over two thirds of the chunk (32 of 48), or with `--guide-beyond-delay N` over the
+actions the delay consumes and N more, so that the executed ones follow the new chunk, and with
+`--guidance-weight W` holds each chunk to the previous one at most with LeRobot's
 `max_guidance_weight` W instead of its 10. Each new chunk skips the actions the robot executed while
 it was computed (DECOWAM's rule, `lerobot_decowam/rtc_queue.py`); `--lerobot-queue` measures LeRobot
 0.6.1's own, which skips `ceil(latency x fps)` of them, also from the first chunk;
-`--rtc-unguided-channels 7,8,9` leaves those action channels unguided by RTC. Writes
-`results.json`, `results.md` (success, stage progress, and per episode the largest jump between
-consecutive commands of the arm joints and of the base velocity, and the largest kink, the change
-of that change, which singles out chunk boundaries from fast smooth motion; means over episodes;
-and what the episodes reached: approach, grasp, time to dock, the base's drift while the arm
-grasps and the gripper's height above the cube at its first closure) and `commands.png`
-(commanded trajectories across boundaries) into `--work`, and the section of BENCHMARKS.md
-(`--section NAME`: the section between `<!-- realtime-chunking:NAME:begin/end -->`).
+`--rtc-unguided-channels 7,8,9` leaves those action channels unguided by RTC. Writes `results.json`,
+`results.md` (success, stage progress, and per episode the largest jump between consecutive commands
+of the arm joints and of the base velocity, and the largest kink, the change of that change, which
+singles out chunk boundaries from fast smooth motion; means over episodes; and what the episodes
+reached: approach, grasp, time to dock, the base's drift while the arm grasps and the gripper's
+height above the cube at its first closure) and `commands.png` (commanded trajectories across
+boundaries) into `--work`, and the section of BENCHMARKS.md (`--section NAME`: the section between
+`<!-- realtime-chunking:NAME:begin/end -->`). Its tables keep the rows of earlier invocations on the
+same checkpoint, task and time scale into the same `--work`, whose episodes stay there.
 Episodes already recorded in `--work` are not run again. `--latencies 0:sync,1.3` runs only
 synchronous execution without delay and every mode at 1.3 s. `--workers 2` runs two seeds' rollouts
 side by side, one intra-op thread each: each stays in real time as long as its chunk's compute is
@@ -412,13 +413,30 @@ def main() -> None:
             results[label][name] = summarize(episodes)
             print(label, name, json.dumps(results[label][name]), flush=True)
     figure = plot(args.work, f"{max(latencies):.2f}", FIRST_SEED, args.options)
-    (args.work / "results.json").write_text(json.dumps({"task": args.task, "time_scale": args.time_scale,
-                                                         "results": results}, indent=1))  # fmt: skip
-    lines = [*table(results), "", *table(results, REACH_COLUMNS)]
+    run = {"checkpoint": str(args.checkpoint.resolve()), "task": args.task, "time_scale": args.time_scale}
+    merged = with_earlier_rows(args.work, {**run, "results": results})
+    (args.work / "results.json").write_text(json.dumps(merged, indent=1))
+    lines = [*table(merged["results"]), "", *table(merged["results"], REACH_COLUMNS)]
     (args.work / "results.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     if not args.no_benchmarks_md:
         update_benchmarks_md(lines, figure, args.section)
+
+
+def with_earlier_rows(work: Path, run: dict) -> dict:
+    """`run` (its `checkpoint`, `task`, `time_scale` and `results` by latency and mode) with the rows that
+    earlier invocations on the same checkpoint, task and time scale left in `work`'s `results.json`, this
+    run's rows replacing theirs: the tables then hold every row whose episodes the folder keeps."""
+    path = work / "results.json"
+    earlier = json.loads(path.read_text()) if path.is_file() else None
+    if earlier is None or any(earlier.get(key) != run[key] for key in ("checkpoint", "task", "time_scale")):
+        if earlier is not None:
+            print(f"{path} holds another checkpoint's, task's or time scale's rows: they are replaced.", flush=True)
+        return run
+    results = {label: dict(rows) for label, rows in earlier["results"].items()}
+    for label, rows in run["results"].items():
+        results.setdefault(label, {}).update(rows)
+    return {**run, "results": results}
 
 
 def update_benchmarks_md(lines: list[str], figure: Path, section: str) -> None:

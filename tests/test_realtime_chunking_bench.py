@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import re
 from pathlib import Path
 
@@ -164,3 +165,20 @@ def test_what_the_episodes_reached_counts_and_takes_medians_over_those_that_have
     assert lines[-1] == "| 0.18 | rtc | 3 | 1 | 1 | 3.0 | 0.050 | 0.050 |"
     empty = bench.summarize(episodes[3:])
     assert bench.table({"0.65": {"naive": empty}}, bench.REACH_COLUMNS)[-1] == "| 0.65 | naive | 0 | 0 | 0 |  |  |  |"
+
+
+def test_rows_of_earlier_invocations_on_the_same_checkpoint_stay_and_are_replaced_by_new_ones(bench, tmp_path):
+    run = {"checkpoint": "/ckpt", "task": "PickPlaceShort-v0", "time_scale": 0.25}
+    earlier = {"0.00": {"sync": {"success": 0.5}}, "0.18": {"naive": {"success": 0.4}, "rtc": {"success": 0.2}}}
+    (tmp_path / "results.json").write_text(json.dumps({**run, "results": earlier}))
+    now = {"0.18": {"rtc": {"success": 0.3}}, "0.65": {"naive": {"success": 0.0}}}
+    merged = bench.with_earlier_rows(tmp_path, {**run, "results": now})["results"]
+    assert merged == {
+        "0.00": {"sync": {"success": 0.5}},
+        "0.18": {"naive": {"success": 0.4}, "rtc": {"success": 0.3}},
+        "0.65": {"naive": {"success": 0.0}},
+    }
+    for other in ({"checkpoint": "/other"}, {"task": "PickPlaceNear-v0"}, {"time_scale": 0.5}):
+        assert bench.with_earlier_rows(tmp_path, {**run, **other, "results": now})["results"] == now
+    (tmp_path / "results.json").unlink()
+    assert bench.with_earlier_rows(tmp_path, {**run, "results": now})["results"] == now
