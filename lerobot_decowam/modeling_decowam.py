@@ -57,9 +57,10 @@ class DecowamPolicy(FastWAMPolicy):
         self.prompt_contexts = PromptContexts(config.prompt_template, encoder, table)
         self.latent_cache = LatentCache(config.latent_cache, config) if config.latent_cache else None
         self.last_predicted_latents: Tensor | None = None  # read by `lerobot-eval` (see `imagined_video`)
-        self.init_rtc_processor()
+        self._warm_sampler_devices: set[str] = set()
         if config.compile_sampler:
             self.model.compile_action_step(config.compile_backend, config.compile_mode)
+        self.init_rtc_processor()
 
     # ---- construction -------------------------------------------------------------------------
 
@@ -296,6 +297,44 @@ class DecowamPolicy(FastWAMPolicy):
                 skip_executed_actions_only()
             else:
                 lerobot_skips_by_latency()
+            if self.config.compile_sampler:
+                self._warm_compiled_sampler()
+
+    @torch.no_grad()
+    def _warm_compiled_sampler(self) -> None:
+        """Compile the sampler's denoising step now, on a placeholder observation, for a first chunk
+        (nothing to continue) and for every later one (RTC's guidance, or the given actions).
+
+        `torch.compile` compiles a path at its first call (44 s for `tiny` on a 2-core CPU), and
+        LeRobot's RTC engine takes the largest chunk latency it has seen as every later chunk's
+        inference delay: compiled inside the robot loop, each later chunk would be held to the
+        previous one over its whole execution horizon, for the rest of the deployment.
+        """
+        device = str(self.config.device)
+        if device in self._warm_sampler_devices:
+            return
+        table = self.prompt_contexts.table
+        task = next(iter(table.contexts)) if table is not None and table.contexts else "warm-up"
+        batch: dict[str, Any] = {
+            key: torch.zeros((1, *feature.shape), device=device) for key, feature in self.config.image_features.items()
+        }
+        if self.config.proprio_dim is not None:
+            batch[OBS_STATE] = torch.zeros(1, self.config.proprio_dim, device=device)
+        batch["task"] = [task]
+        inputs = self._deployment_inputs(batch)
+        # Non-zero: `lerobot-rollout` pads a short leftover with zero rows, which are not continued.
+        leftover = torch.ones(self.config.rtc_config.execution_horizon, self.config.action_feature.shape[0])
+        continued = self._continuation(leftover.to(device), 1, self.config.rtc_config.execution_horizon, 1)
+        seconds = []
+        for continuation in ({}, continued):
+            started = time.perf_counter()
+            self.model.sample_actions(*inputs, **continuation, **self._sampling_kwargs())
+            seconds.append(time.perf_counter() - started)
+        self._warm_sampler_devices.add(device)
+        logger.info(
+            "Compiled the action sampler before deployment: %.1f s for a first chunk, %.1f s for a continued one.",
+            *seconds,
+        )
 
     def _continuation(
         self,

@@ -148,3 +148,26 @@ def test_the_compiled_sampler_returns_the_same_actions(stage1_dir):
     for seed in (1, 2):  # the second call reuses the compiled step
         batch = live_batch(seed=seed)
         torch.testing.assert_close(compiled.predict_action_chunk(batch), eager.predict_action_chunk(batch))
+
+
+@pytest.mark.parametrize("prefix_max", [0, 4], ids=["guided", "given-actions"])
+def test_a_compiled_sampler_deployed_with_rtc_compiles_before_the_robot_loop(stage1_dir, prefix_max):
+    """LeRobot's RTC engine takes the largest chunk latency it has seen as every later chunk's delay,
+    so no chunk inside the loop may include a compilation: `init_rtc_processor`, which `lerobot-rollout`
+    calls before its loop, compiles both the first chunk's path and the continued one's."""
+    torch._dynamo.reset()
+    counters = torch._dynamo.utils.counters
+    counters.clear()
+    policy = _policy(stage1_dir, compile_sampler=True, compile_backend="aot_eager", executed_prefix_max=prefix_max)
+    assert counters["stats"]["unique_graphs"] == 0  # nothing compiled before deployment is set up
+    policy.config.rtc_config = RTCConfig(execution_horizon=HORIZON)
+    policy.init_rtc_processor()
+    compiled = counters["stats"]["unique_graphs"]
+    # RTC's guidance reuses the first chunk's graph; given actions (a timestep per token) need their own.
+    assert compiled >= (2 if prefix_max else 1)
+    for _ in range(2):  # a first chunk, then continued chunks, as the engine calls them
+        policy.predict_action_chunk(live_batch(batch=1))
+        policy.predict_action_chunk(live_batch(batch=1), inference_delay=3, prev_chunk_left_over=_prefix())
+    assert counters["stats"]["unique_graphs"] == compiled
+    policy.init_rtc_processor()  # `lerobot-rollout` and the constructor both call it: compiled once
+    assert counters["stats"]["unique_graphs"] == compiled
