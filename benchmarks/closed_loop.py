@@ -285,12 +285,14 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
         if (out / "checkpoints" / "last").is_dir():
             # A run stopped before its end (the benchmark interrupted) goes on from its last checkpoint,
             # optimizer state included, keeping its log and wall time up to that checkpoint.
+            # The log is cut there first, so a resumed run stopped again resumes the same way.
             kept, before = log_until_checkpoint(log.read_text(), reached_step(out))
+            log.write_text(kept)
             config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
             here = [*dataset, *([f"--policy.latent_cache={cache}"] if layout is not None else [])]
             print(f"{name}: resuming from its checkpoint at step {reached_step(out)}", flush=True)
-            run([*train_cli, f"--config_path={config}", "--resume=true", *here, f"--output_dir={out}"], log, layout)
-            log.write_text(kept + log.read_text())
+            resumed = [*train_cli, f"--config_path={config}", "--resume=true", *here, f"--output_dir={out}"]
+            run(resumed, log, layout, append=True)
         else:
             shutil.rmtree(out, ignore_errors=True)  # stopped before its first checkpoint: nothing to keep
             run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], log, layout)

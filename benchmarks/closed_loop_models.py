@@ -298,8 +298,9 @@ def logs_an_interval(line: str) -> bool:
 
 def log_until_checkpoint(log: str, step: int) -> tuple[str, float]:
     """An interrupted run's `lerobot-train` log cut after the interval it logged at `step`, its last
-    checkpoint's, and the training seconds its progress bar had counted there: what a resumed run keeps,
-    since it trains the steps after that checkpoint again (LeRobot logs a step before saving it)."""
+    checkpoint's, and the training seconds its progress bars had counted there: what a resumed run keeps,
+    since it trains the steps after that checkpoint again (LeRobot logs a step before saving it). A log
+    resumed before holds one bar per `lerobot-train` run, each counting from 0: their times add."""
     wanted, seen, end = step // LOG_FREQ, 0, 0
     for line in re.finditer(r"[^\r\n]*[\r\n]?", log):
         if seen == wanted:
@@ -309,9 +310,13 @@ def log_until_checkpoint(log: str, step: int) -> tuple[str, float]:
     if seen < wanted:
         raise SystemExit(f"The log of the run to resume holds {seen} logged intervals, not the {wanted} up to its "
                          f"last checkpoint at step {step}; remove the run to train it again.")  # fmt: skip
-    bars = PROGRESS.findall(log[:end])
-    hours, minutes, seconds = (int(part or 0) for part in bars[-1]) if bars else (0, 0, 0)
-    return log[:end], 3600 * hours + 60 * minutes + seconds
+    finished, last = 0, 0
+    for hours, minutes, seconds in PROGRESS.findall(log[:end]):
+        elapsed = 3600 * int(hours or 0) + 60 * int(minutes) + int(seconds)
+        if elapsed < last:  # the bar of the next run, resumed
+            finished += last
+        last = elapsed
+    return log[:end], finished + last
 
 
 def run_logs(run: Path) -> list[Path]:

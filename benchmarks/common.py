@@ -110,11 +110,11 @@ def latent_cache(work: Path, data: Path, repo_id: str, fields: dict[str, str]) -
     return Path(cache["path"]), float(cache["seconds"])
 
 
-def run(command: list[str], log: Path, env: dict[str, str] | None = None) -> None:
-    """Run `command` from the repository root with its output in `log` (`env` added to the environment);
-    stop with the log's tail if it fails."""
+def run(command: list[str], log: Path, env: dict[str, str] | None = None, append: bool = False) -> None:
+    """Run `command` from the repository root with its output in `log` (after what it holds, with
+    `append`; `env` added to the environment); stop with the log's tail if it fails."""
     print("$", " ".join(command), flush=True)
-    with log.open("w") as handle:
+    with log.open("a" if append else "w") as handle:
         result = subprocess.run(command, stdout=handle, stderr=subprocess.STDOUT, env={**ENV, **(env or {})}, cwd=REPO)
     if result.returncode != 0:
         sys.exit(f"{command[2] if len(command) > 2 else command[0]} failed; see {log}:\n{log.read_text()[-3000:]}")

@@ -329,9 +329,11 @@ def test_an_interrupted_run_resumes_from_its_last_checkpoint_with_its_log_and_ti
     (tmp_path / "decowam_stage1.log").write_text("start-up\n" + stopped)
     commands: list[list[str]] = []
 
-    def lerobot_train(command: list[str], log: Path, env: dict | None = None) -> None:
+    def lerobot_train(command: list[str], log: Path, env: dict | None = None, append: bool = False) -> None:
         commands.append(command)
-        log.write_text("".join(interval(step) for step in range(2100, 4100, 100)))
+        assert append  # after the log cut at the checkpoint, which a stop during this run keeps
+        with log.open("a") as handle:
+            handle.write("".join(interval(step) for step in range(2100, 4100, 100)))
         (out / "checkpoints" / "004000" / "pretrained_model").mkdir(parents=True)
         (out / "checkpoints" / "last").unlink()
         (out / "checkpoints" / "last").symlink_to("004000")
@@ -346,6 +348,15 @@ def test_an_interrupted_run_resumes_from_its_last_checkpoint_with_its_log_and_ti
     logged = re.findall(r"step:(\d+)", (tmp_path / "decowam_stage1.log").read_text())
     assert [int(step) for step in logged] == steps  # 2100-2500 once, from the resumed run
     assert 200 <= seconds < 260 and (tmp_path / "decowam_stage1.train_seconds").read_text() == f"{seconds:.0f}"
+
+
+def test_a_run_resumed_and_stopped_again_counts_the_time_of_every_run_to_its_checkpoint(models):
+    """Steps 100-3000 in a first run (its bar at 300 s), then a resumed run from 3000 whose bar counts
+    from 0 again, stopped after its checkpoint at 5000 (its bar at 200 s there): 500 s to step 5000."""
+    first = "".join(interval(step) for step in range(100, 3100, 100))
+    resumed = "".join(interval(step - 3000) for step in range(3100, 5600, 100))
+    kept, seconds = models.log_until_checkpoint(first + resumed, 5000)
+    assert seconds == 500 and kept.count("loss:") == 50
 
 
 def test_a_log_without_the_intervals_up_to_its_checkpoint_is_refused_in_one_sentence(models):
