@@ -165,16 +165,10 @@ def mode_flags(checkpoint: Path, mode: str, latency: float = 0.0, options: Async
 
 def measured_latency(checkpoint: Path) -> float:
     """The checkpoint's median chunk latency (s) on this computer, on a live-style observation."""
-    import torch
-
     from lerobot_decowam.modeling_decowam import DecowamPolicy
 
     policy = DecowamPolicy.from_pretrained(checkpoint).eval()
-    height, width = policy.config.image_size
-    cameras = [key for key in policy.config.input_features if key.startswith("observation.images")]
-    batch = {key: torch.rand(1, 3, height, width // len(cameras)) for key in cameras}
-    batch["observation.state"] = torch.zeros(1, policy.config.proprio_dim)
-    batch["task"] = ["pick up the red cube and put it on the green disk"]
+    batch = policy.placeholder_observation()
     times = []
     for _ in range(6):
         start = time.perf_counter()

@@ -300,6 +300,20 @@ class DecowamPolicy(FastWAMPolicy):
             if self.config.compile_sampler:
                 self._warm_compiled_sampler()
 
+    def placeholder_observation(self) -> dict[str, Any]:
+        """A live observation of batch 1 on the policy's device, of the shapes it acts on: black frames,
+        a zero state, and an instruction it can embed (its first precomputed one, if it has any)."""
+        device = self.config.device
+        table = self.prompt_contexts.table
+        task = next(iter(table.contexts)) if table is not None and table.contexts else "warm-up"
+        batch: dict[str, Any] = {
+            key: torch.zeros((1, *feature.shape), device=device) for key, feature in self.config.image_features.items()
+        }
+        if self.config.proprio_dim is not None:
+            batch[OBS_STATE] = torch.zeros(1, self.config.proprio_dim, device=device)
+        batch["task"] = [task]
+        return batch
+
     @torch.no_grad()
     def _warm_compiled_sampler(self) -> None:
         """Compile the sampler's denoising step now, on a placeholder observation, for a first chunk
@@ -313,15 +327,7 @@ class DecowamPolicy(FastWAMPolicy):
         device = str(self.config.device)
         if device in self._warm_sampler_devices:
             return
-        table = self.prompt_contexts.table
-        task = next(iter(table.contexts)) if table is not None and table.contexts else "warm-up"
-        batch: dict[str, Any] = {
-            key: torch.zeros((1, *feature.shape), device=device) for key, feature in self.config.image_features.items()
-        }
-        if self.config.proprio_dim is not None:
-            batch[OBS_STATE] = torch.zeros(1, self.config.proprio_dim, device=device)
-        batch["task"] = [task]
-        inputs = self._deployment_inputs(batch)
+        inputs = self._deployment_inputs(self.placeholder_observation())
         # Non-zero: `lerobot-rollout` pads a short leftover with zero rows, which are not continued.
         leftover = torch.ones(self.config.rtc_config.execution_horizon, self.config.action_feature.shape[0])
         continued = self._continuation(leftover.to(device), 1, self.config.rtc_config.execution_horizon, 1)
