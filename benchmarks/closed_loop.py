@@ -222,6 +222,17 @@ def repoint_vae(run: Path, vae: Path) -> None:
 STARTS = ("averages", "resume_from", "backbone")  # the keys of a model spec that name another run
 
 
+TRAIN_CLI = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
+
+
+def resume_command(out: Path, dataset: list[str], cache: Path | None, steps: int | None = None) -> list[str]:
+    """`lerobot-train` going on from run `out`'s last checkpoint (optimizer state included) on `dataset`
+    (and the latent `cache` where given), to `steps` or to the steps it was started for."""
+    config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    return [*TRAIN_CLI, f"--config_path={config}", "--resume=true", *([f"--steps={steps}"] if steps else []),
+            *dataset, *([f"--policy.latent_cache={cache}"] if cache else []), f"--output_dir={out}"]  # fmt: skip
+
+
 def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float:
     """Train model `name` (skipped if its checkpoint exists, resumed from its last checkpoint if it was
     stopped), a DECOWAM run from `cache` where given; returns the training wall time in seconds."""
@@ -249,7 +260,6 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
     common = [f"--dataset.repo_id={REPO_ID}", *dataset, "--dataset.video_backend=pyav", "--policy.device=cpu",
               "--policy.push_to_hub=false", "--num_workers=1", "--wandb.enable=false", f"--log_freq={LOG_FREQ}",
               f"--save_freq={SAVE_FREQ}"]  # fmt: skip
-    train_cli = [sys.executable, "-m", "lerobot.scripts.lerobot_train"]
     started = time.perf_counter()
     if "resume_from" in spec or "continues" in spec:
         # The control continues the N-step run itself (optimizer state included) to N+M steps;
@@ -260,16 +270,13 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
             if "continues" in spec:
                 repoint_vae(out, work / "tiny_vae")
         started = time.perf_counter()  # the copy is no training
-        config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
         log = work / f"{name}.log"
         before = float((source.parent / f"{source.name}.train_seconds").read_text())
         layout = CACHED_LAYOUT_ENV if spec["family"] in DECOWAM_FAMILIES and cache is not None else None
         # On this folder's dataset and cache, which are those the run was trained on unless `--data`
         # names other demonstrations: the continuation then trains on those.
-        here = [*dataset, *([f"--policy.latent_cache={cache}"] if layout is not None else [])]
         if reached_step(out) < spec["steps"]:
-            run([*train_cli, f"--config_path={config}", "--resume=true", f"--steps={spec['steps']}", *here,
-                 f"--output_dir={out}"], log, layout)  # fmt: skip
+            run(resume_command(out, dataset, cache if layout else None, spec["steps"]), log, layout)
         else:  # `--stage1-from` a run of these very steps: taken as it is
             log.write_text("")
         if "continues" in spec:  # its curves and step timers count from step 0, as a run of its own would
@@ -288,14 +295,11 @@ def train(work: Path, data: Path, name: str, cache: Path | None = None) -> float
             # The log is cut there first, so a resumed run stopped again resumes the same way.
             kept, before = log_until_checkpoint(log.read_text(), reached_step(out))
             log.write_text(kept)
-            config = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
-            here = [*dataset, *([f"--policy.latent_cache={cache}"] if layout is not None else [])]
             print(f"{name}: resuming from its checkpoint at step {reached_step(out)}", flush=True)
-            resumed = [*train_cli, f"--config_path={config}", "--resume=true", *here, f"--output_dir={out}"]
-            run(resumed, log, layout, append=True)
+            run(resume_command(out, dataset, cache if layout else None), log, layout, append=True)
         else:
             shutil.rmtree(out, ignore_errors=True)  # stopped before its first checkpoint: nothing to keep
-            run([*train_cli, *common, *spec["args"], *extra, f"--output_dir={out}"], log, layout)
+            run([*TRAIN_CLI, *common, *spec["args"], *extra, f"--output_dir={out}"], log, layout)
         elapsed = before + time.perf_counter() - started
     timing.write_text(f"{elapsed:.0f}")
     return elapsed
